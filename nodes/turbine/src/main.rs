@@ -1,0 +1,239 @@
+//! `turbine`: what non-ideal generator torque control costs a wind turbine.
+//!
+//! A thin command line over `turbine_core`: it parses flags, loads files, calls the core and
+//! prints.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use turbine_core::params::Parameters;
+use turbine_core::params_file::{ParamsFile, parse_value_text};
+use turbine_core::report::{Report, compare_measured};
+use turbine_core::wind::{ReadOptions, Series};
+use turbine_core::{Method, Turbine, TurbineParams, run_study};
+
+#[derive(Parser)]
+#[command(
+    name = "turbine",
+    version,
+    about = "What non-ideal generator torque control (m_M = γ·m_ref) costs a wind turbine in energy and money",
+    long_about = "Implements Hackl & Schechner, \"Non-ideal torque control of wind turbine systems: \
+Impacts on annual energy production\": the regime controller, the generator plant with torque \
+deviation factor γ and the energy accounting, run on real 10-min wind data."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the paper's annual-energy study (Table II) on a wind series, in-process.
+    Study(Box<StudyArgs>),
+    /// Print every model parameter with its default and description, as a ROS 2 parameters file.
+    Params,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    /// Eqs. (16)–(19): each valid sample's steady-state power × its duration.
+    SteadyState,
+    /// The closed loop (6)+(7) integrated through the series.
+    Dynamic,
+}
+
+#[derive(Args)]
+struct StudyArgs {
+    /// Wind file (delimited text with a header). Default: the bundled La Haute Borne 2014 data.
+    #[arg(long, value_name = "FILE")]
+    wind: Option<PathBuf>,
+    /// Name of the time column (ISO-8601 or Unix seconds). Detected when unambiguous.
+    #[arg(long, value_name = "C")]
+    time_column: Option<String>,
+    /// Name of the wind-speed column [m/s]. Detected when unambiguous.
+    #[arg(long, value_name = "C")]
+    speed_column: Option<String>,
+    /// Cell texts meaning "missing", comma-separated (replaces the default `,NaN,NA,-999,-9999`;
+    /// an empty cell is always missing).
+    #[arg(long, value_name = "LIST")]
+    missing: Option<String>,
+    /// Count invalid values (negative, > 100 m/s, text) as missing instead of failing.
+    #[arg(long)]
+    invalid_as_missing: bool,
+    /// Torque deviation factors γ, comma-separated. Losses are taken against γ = 1.
+    #[arg(
+        long,
+        value_name = "LIST",
+        default_value = "1.0,0.9,0.8,0.7",
+        value_delimiter = ','
+    )]
+    gamma: Vec<f64>,
+    /// How energy is computed.
+    #[arg(long, value_enum, default_value = "steady-state")]
+    method: MethodArg,
+    /// ROS 2 parameters file (`/**:` or node keys with `ros__parameters:`).
+    #[arg(long, value_name = "FILE.yaml")]
+    params: Option<PathBuf>,
+    /// Node whose sections of the parameters file apply (wildcard sections always do).
+    #[arg(long, value_name = "NAME", default_value = "/turbine_study")]
+    node: String,
+    /// Set one parameter, as `name:=value` (or `name=value`); repeatable; after --params.
+    #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE")]
+    param: Vec<String>,
+    /// Nominal power p_T,nom [W], or `cp` for c*_P,opt·p_W(v_nom) (no power jump at v_nom).
+    #[arg(long, value_name = "W|cp")]
+    p_nom: Option<String>,
+    /// Measured turbine power (delimited text with a header, unit from the column name: kW, MW,
+    /// else W), compared with the model at γ = 1. `bundled` = La Haute Borne 2014.
+    #[arg(long, value_name = "FILE")]
+    measured: Option<PathBuf>,
+    /// Name of the measured power column. Detected when unambiguous.
+    #[arg(long, value_name = "C")]
+    measured_column: Option<String>,
+    /// Write the JSON report here (`-` for standard output).
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Print no table.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Study(args) => study(*args),
+        Command::Params => {
+            print!("{}", params_yaml(&TurbineParams::default()));
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Applies the parameters file, `-p` overrides and `--p-nom` to the defaults.
+fn turbine_params(args: &StudyArgs) -> Result<TurbineParams> {
+    let mut params = TurbineParams::default();
+    if let Some(path) = &args.params {
+        let file = ParamsFile::read(path)?;
+        file.apply(&mut params, &args.node, turbine_core::ROS_STANDARD_PARAMS)?;
+    }
+    for item in &args.param {
+        let (name, value) = item
+            .split_once(":=")
+            .or_else(|| item.split_once('='))
+            .with_context(|| format!("-p `{item}`: expected NAME:=VALUE"))?;
+        let value = parse_value_text(name, value)?;
+        params
+            .set_known(name, &value)
+            .with_context(|| format!("-p `{item}`"))?;
+    }
+    match args.p_nom.as_deref() {
+        None => {}
+        Some("cp") => params.rated_power_from_cp = true,
+        Some(w) => {
+            params.rated_power = w
+                .parse()
+                .with_context(|| format!("--p-nom `{w}`: expected watts or `cp`"))?;
+            params.rated_power_from_cp = false;
+        }
+    }
+    Ok(params)
+}
+
+fn read_series(
+    path: Option<&Path>,
+    bundled: (&str, &str),
+    options: &ReadOptions,
+) -> Result<Series> {
+    Ok(match path {
+        Some(p) if p != Path::new("bundled") => Series::read(p, options)?,
+        _ => Series::parse(bundled.1, bundled.0, options)?,
+    })
+}
+
+fn study(args: StudyArgs) -> Result<()> {
+    let params = turbine_params(&args)?;
+    let turbine = Turbine::new(params)?;
+    let mut options = ReadOptions::wind();
+    options.time_column = args.time_column.clone();
+    options.value_column = args.speed_column.clone();
+    options.invalid_as_missing = args.invalid_as_missing;
+    if let Some(list) = &args.missing {
+        options.missing_tokens = std::iter::once(String::new())
+            .chain(list.split(',').map(|t| t.trim().to_string()))
+            .collect();
+    }
+    let wind = read_series(
+        args.wind.as_deref(),
+        (
+            turbine_core::data::DEFAULT_WIND_NAME,
+            turbine_core::data::DEFAULT_WIND,
+        ),
+        &options,
+    )?;
+    if args.gamma.iter().any(|g| !g.is_finite() || *g <= 0.0) {
+        bail!(
+            "--gamma: every γ must be finite and > 0, got {:?}",
+            args.gamma
+        );
+    }
+    let method = match args.method {
+        MethodArg::SteadyState => Method::SteadyState,
+        MethodArg::Dynamic => Method::Dynamic,
+    };
+    let study = run_study(&turbine, &wind, &args.gamma, method)?;
+    let mut report = Report::new(&turbine, &wind, &study);
+    if let Some(path) = &args.measured {
+        let mut options = ReadOptions::power();
+        options.value_column = args.measured_column.clone();
+        let power = read_series(
+            Some(path),
+            (
+                turbine_core::data::DEFAULT_POWER_NAME,
+                turbine_core::data::DEFAULT_POWER,
+            ),
+            &options,
+        )?;
+        report.measured = Some(compare_measured(&turbine, &wind, &power));
+    }
+    if !args.quiet {
+        print!("{}", report.table());
+    }
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&report)?;
+        if path == Path::new("-") {
+            println!("{text}");
+        } else {
+            std::fs::write(path, text + "\n")
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// The parameters as a documented ROS 2 parameters file.
+fn params_yaml(params: &TurbineParams) -> String {
+    let mut s = String::from(
+        "# turbine-gamma model parameters (defaults reproduce the paper).\n/**:\n  ros__parameters:\n",
+    );
+    for d in params.descriptors() {
+        for line in d.description.lines() {
+            s.push_str(&format!("    # {}\n", line.trim()));
+        }
+        let value = match &d.value {
+            turbine_core::params::ParamValue::String(v) => format!("\"{v}\""),
+            turbine_core::params::ParamValue::Double(v) => format!("{v:?}"),
+            other => other.to_string(),
+        };
+        s.push_str(&format!("    {}: {}\n", d.name, value));
+    }
+    s
+}

@@ -1,0 +1,41 @@
+//! Benchmarks of the in-process study on the bundled La Haute Borne 2014 year.
+//!
+//! `cargo bench -p turbine_core --bench study`
+
+use criterion::{Criterion, criterion_main};
+use turbine_core::wind::{ReadOptions, Series};
+use turbine_core::{Method, Turbine, data, run_study};
+
+const GAMMAS: [f64; 4] = [1.0, 0.9, 0.8, 0.7];
+
+fn year() -> Series {
+    Series::parse(
+        data::DEFAULT_WIND,
+        data::DEFAULT_WIND_NAME,
+        &ReadOptions::wind(),
+    )
+    .expect("bundled data parse")
+}
+
+/// Reading the year, the steady-state and the dynamic study.
+fn benches(c: &mut Criterion) {
+    let turbine = Turbine::paper();
+    let wind = year();
+    c.bench_function("read wind year (52 560 rows)", |b| b.iter(year));
+    c.bench_function("steady-state year x 4 gamma", |b| {
+        b.iter(|| run_study(&turbine, &wind, &GAMMAS, Method::SteadyState).unwrap())
+    });
+    let mut group = c.benchmark_group("dynamic");
+    group.sample_size(10);
+    group.bench_function("dynamic year x 4 gamma (Ts = 1 s, fast-forward)", |b| {
+        b.iter(|| run_study(&turbine, &wind, &GAMMAS, Method::Dynamic).unwrap())
+    });
+    group.finish();
+}
+
+// criterion_group! generates an undocumented function.
+#[allow(missing_docs)]
+mod group {
+    criterion::criterion_group!(study, super::benches);
+}
+criterion_main!(group::study);

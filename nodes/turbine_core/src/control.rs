@@ -1,0 +1,293 @@
+//! The regime controller: classification by measured wind speed and the torque laws of each
+//! regime, as small functions over an explicit controller record.
+//!
+//! Sign convention (the paper's): a generating machine torque is negative, `m_M < 0`.
+
+use serde::Serialize;
+
+use crate::params::ParamError;
+use crate::turbine::Turbine;
+
+/// Operating regime, Fig. 2.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub enum Regime {
+    /// Standstill, too little wind: `0 ≤ v < v_cut-in`.
+    I,
+    /// Variable power, MPPT: `v_cut-in ≤ v < v_nom`.
+    II,
+    /// Nominal power: `v_nom ≤ v < v_cut-out`.
+    III,
+    /// Standstill, too much wind: `v ≥ v_cut-out`.
+    IV,
+}
+
+impl Regime {
+    /// All regimes in order.
+    pub const ALL: [Regime; 4] = [Regime::I, Regime::II, Regime::III, Regime::IV];
+
+    /// Half-open intervals of (16)–(19).
+    pub fn classify(wind_speed: f64, cut_in: f64, rated: f64, cut_out: f64) -> Regime {
+        if wind_speed < cut_in {
+            Regime::I
+        } else if wind_speed < rated {
+            Regime::II
+        } else if wind_speed < cut_out {
+            Regime::III
+        } else {
+            Regime::IV
+        }
+    }
+
+    /// 0 for I … 3 for IV.
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The regime of an index 0–3 (as carried in messages).
+    pub fn from_index(i: usize) -> Option<Regime> {
+        Regime::ALL.get(i).copied()
+    }
+
+    /// `I`, `II`, `III`, `IV`.
+    pub fn name(self) -> &'static str {
+        ["I", "II", "III", "IV"][self.index()]
+    }
+}
+
+/// How the torque reference is formed in regime III.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Regime3Law {
+    /// `m_M,ref = −m_M,nom`, (14).
+    ConstantTorque,
+    /// `m_M,ref = −p_T,nom / (g_r ω_T,meas)`, Remark III.2.
+    ConstantPower,
+}
+
+impl Regime3Law {
+    /// Parses the `regime3_law` parameter.
+    pub fn parse(text: &str) -> Result<Self, ParamError> {
+        match text {
+            "constant-torque" => Ok(Regime3Law::ConstantTorque),
+            "constant-power" => Ok(Regime3Law::ConstantPower),
+            other => Err(ParamError::invalid(
+                "regime3_law",
+                "must be `constant-torque` or `constant-power`",
+                other,
+            )),
+        }
+    }
+
+    /// The parameter text.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Regime3Law::ConstantTorque => "constant-torque",
+            Regime3Law::ConstantPower => "constant-power",
+        }
+    }
+}
+
+/// What the pitch system is asked to do. The pitch itself is ideal (A.2) and lives in the plant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum PitchMode {
+    /// Hold β_opt (regime II).
+    Optimal,
+    /// Pitch so that ω_M does not exceed ω_M,nom (regime III).
+    LimitRatedSpeed,
+    /// Standstill or idling (regimes I and IV): no torque, the rotor held at this generator
+    /// speed [rad/s].
+    Hold(f64),
+}
+
+/// What the controller measures.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    /// Measured wind speed v_W,meas [m/s].
+    pub wind_speed: f64,
+    /// Measured generator speed ω_M,meas [rad/s].
+    pub generator_speed: f64,
+}
+
+/// The controller's output for one control period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TorqueCommand {
+    /// The regime the measured wind speed falls in.
+    pub regime: Regime,
+    /// m_M,ref [N m], negative while generating.
+    pub torque_ref: f64,
+    /// The pitch request.
+    pub pitch: PitchMode,
+}
+
+/// The regime controller's parameters, fixed at start-up (the controller has no other state).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegimeController {
+    cut_in: f64,
+    rated: f64,
+    cut_out: f64,
+    k_opt: f64,
+    rated_torque: f64,
+    rated_power: f64,
+    rated_speed: f64,
+    idle_speed: f64,
+    /// λ below which the generator is off: argmax c_P/λ³, the left end of the stable branch.
+    stall_lambda: f64,
+    /// r_T / g_r: λ = (r_T / g_r) ω_M / v.
+    radius_over_gear: f64,
+    law: Regime3Law,
+}
+
+/// Above this fraction of ω_M,nom the regime-III law applies; below it the rotor is run up on
+/// the MPPT curve (7) first, so that rated torque never brakes a slow rotor into stall.
+pub const RATED_SPEED_FRACTION: f64 = 0.99;
+
+/// MPPT law (7): `m_M,ref = −k*_P ω_M²`.
+#[inline]
+pub fn mppt_torque(k_opt: f64, generator_speed: f64) -> f64 {
+    -k_opt * generator_speed * generator_speed
+}
+
+/// Constant-power law of Remark III.2: `m_M,ref = −p_T,nom / (g_r ω_T,meas)`, with
+/// `g_r ω_T = ω_M`, limited to the rated torque at low speed so it stays finite.
+#[inline]
+pub fn constant_power_torque(rated_power: f64, generator_speed: f64, torque_limit: f64) -> f64 {
+    if generator_speed > 0.0 {
+        -(rated_power / generator_speed).min(torque_limit)
+    } else {
+        -torque_limit
+    }
+}
+
+impl RegimeController {
+    /// The controller for a turbine (its thresholds, k*, rated torque and law).
+    pub fn new(turbine: &Turbine) -> Self {
+        let p = turbine.params();
+        RegimeController {
+            cut_in: p.cut_in_wind_speed,
+            rated: p.rated_wind_speed,
+            cut_out: p.cut_out_wind_speed,
+            k_opt: turbine.k_opt(),
+            rated_torque: turbine.rated_generator_torque(),
+            rated_power: turbine.rated_power(),
+            rated_speed: turbine.rated_generator_speed(),
+            idle_speed: turbine.idle_generator_speed(),
+            stall_lambda: turbine.stable_branch_start(),
+            radius_over_gear: p.rotor_radius / p.gear_ratio,
+            law: turbine.regime3_law(),
+        }
+    }
+
+    /// One control step: classify the measured wind, apply the regime's torque law.
+    pub fn command(&self, m: &Measurement) -> TorqueCommand {
+        let regime = Regime::classify(m.wind_speed, self.cut_in, self.rated, self.cut_out);
+        let w = m.generator_speed;
+        let (torque_ref, pitch) = match regime {
+            Regime::I => (0.0, PitchMode::Hold(self.idle_speed)),
+            Regime::IV => (0.0, PitchMode::Hold(self.rated_speed)),
+            Regime::II => (self.run_up_torque(m), PitchMode::Optimal),
+            Regime::III if w >= RATED_SPEED_FRACTION * self.rated_speed => {
+                let t = match self.law {
+                    Regime3Law::ConstantTorque => -self.rated_torque,
+                    // Remark III.2 is written with ω_T,meas; g_r ω_T = ω_M.
+                    Regime3Law::ConstantPower => {
+                        constant_power_torque(self.rated_power, w, 2.0 * self.rated_torque)
+                    }
+                };
+                (t, PitchMode::LimitRatedSpeed)
+            }
+            Regime::III => (self.run_up_torque(m), PitchMode::LimitRatedSpeed),
+        };
+        TorqueCommand {
+            regime,
+            torque_ref,
+            pitch,
+        }
+    }
+
+    /// The MPPT law (7), with the generator off while the measured tip-speed ratio is left of
+    /// the stable branch (after a strong gust the law would otherwise brake the rotor to a
+    /// standstill it cannot leave: c_P,2 gives no torque at λ → 0).
+    fn run_up_torque(&self, m: &Measurement) -> f64 {
+        let lambda = self.radius_over_gear * m.generator_speed / m.wind_speed;
+        if lambda < self.stall_lambda {
+            0.0
+        } else {
+            mppt_torque(self.k_opt, m.generator_speed)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::turbine::TurbineParams;
+
+    #[test]
+    fn half_open_intervals() {
+        let c = |v| Regime::classify(v, 4.0, 11.0, 25.0);
+        assert_eq!(c(0.0), Regime::I);
+        assert_eq!(c(3.999), Regime::I);
+        assert_eq!(c(4.0), Regime::II);
+        assert_eq!(c(10.999), Regime::II);
+        assert_eq!(c(11.0), Regime::III);
+        assert_eq!(c(24.999), Regime::III);
+        assert_eq!(c(25.0), Regime::IV);
+        assert_eq!(c(60.0), Regime::IV);
+    }
+
+    #[test]
+    fn torque_laws() {
+        let t = Turbine::paper();
+        let ctl = RegimeController::new(&t);
+        let w = 1.2;
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 8.0,
+            generator_speed: w,
+        });
+        assert_eq!(cmd.regime, Regime::II);
+        assert!((cmd.torque_ref + t.k_opt() * w * w).abs() < 1e-9);
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 15.0,
+            generator_speed: t.rated_generator_speed(),
+        });
+        assert_eq!(cmd.regime, Regime::III);
+        assert_eq!(cmd.torque_ref, -t.rated_generator_torque());
+        assert_eq!(cmd.pitch, PitchMode::LimitRatedSpeed);
+        for (v, hold) in [
+            (2.0, t.idle_generator_speed()),
+            (30.0, t.rated_generator_speed()),
+        ] {
+            let cmd = ctl.command(&Measurement {
+                wind_speed: v,
+                generator_speed: 1.0,
+            });
+            assert_eq!(cmd.torque_ref, 0.0);
+            assert_eq!(cmd.pitch, PitchMode::Hold(hold));
+        }
+        // Generator off left of the stable branch (λ = 40 · 0.5 / 8 = 2.5 < 4.02).
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 8.0,
+            generator_speed: 0.5,
+        });
+        assert_eq!(cmd.torque_ref, 0.0);
+        // Regime III below rated speed: run up on the MPPT curve.
+        let w = 0.9 * t.rated_generator_speed();
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 12.0,
+            generator_speed: w,
+        });
+        assert!((cmd.torque_ref + t.k_opt() * w * w).abs() < 1e-9);
+
+        let p = TurbineParams {
+            regime3_law: "constant-power".into(),
+            ..Default::default()
+        };
+        let t = Turbine::new(p).unwrap();
+        let ctl = RegimeController::new(&t);
+        let w = t.rated_generator_speed() * 0.995;
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 15.0,
+            generator_speed: w,
+        });
+        assert!((cmd.torque_ref * w + t.rated_power()).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,251 @@
+//! The generator plant: drive train (6) with the non-ideal torque m_M = γ m_M,ref (1) and an
+//! ideal pitch (A.2), integrated with fixed-step RK4 over nalgebra vectors.
+
+use nalgebra::Vector2;
+
+use crate::control::{PitchMode, TorqueCommand};
+use crate::turbine::Turbine;
+
+/// The plant's state: generator speed and the electrical energy delivered so far.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantState {
+    /// ω_M [rad/s].
+    pub generator_speed: f64,
+    /// ∫ −ω_M m_M dt [J] (electrical = mechanical, A.3).
+    pub energy_j: f64,
+}
+
+/// What the plant reports after a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantOutput {
+    /// m_M = γ m_M,ref [N m] applied during the step.
+    pub machine_torque: f64,
+    /// Electrical power −ω_M m_M at the end of the step [W].
+    pub power: f64,
+    /// Energy delivered during the step [J].
+    pub energy_j: f64,
+}
+
+/// The drive train of one turbine with deviation factor γ.
+#[derive(Clone, Debug)]
+pub struct GammaPlant {
+    turbine: Turbine,
+    gamma: f64,
+    substeps: usize,
+}
+
+impl GammaPlant {
+    /// A plant with the turbine's parameters and deviation factor `gamma` (validated by the
+    /// caller through [`crate::turbine::TurbineParams::validate`] or here: γ must be > 0).
+    pub fn new(turbine: Turbine, gamma: f64) -> Self {
+        let substeps = turbine.params().plant_substeps.max(1) as usize;
+        GammaPlant {
+            turbine,
+            gamma,
+            substeps,
+        }
+    }
+
+    /// γ.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    /// The turbine.
+    pub fn turbine(&self) -> &Turbine {
+        &self.turbine
+    }
+
+    /// m_M = γ m_M,ref, (1).
+    #[inline]
+    pub fn machine_torque(&self, torque_ref: f64) -> f64 {
+        self.gamma * torque_ref
+    }
+
+    /// The net accelerating torque at β_opt, machine side: m_T/g_r + m_M.
+    #[inline]
+    fn net_torque_at_optimal_pitch(&self, generator_speed: f64, wind: f64, m_m: f64) -> f64 {
+        let g = self.turbine.params().gear_ratio;
+        let beta = self.turbine.mpp().beta_opt_deg;
+        self.turbine.aero_torque(generator_speed / g, wind, beta) / g + m_m
+    }
+
+    /// d/dt of (ω_M, E): (6), with the ideal pitch holding ω_M at ω_M,nom when asked and the
+    /// wind would accelerate the rotor past it.
+    #[inline]
+    pub fn derivative(
+        &self,
+        x: &Vector2<f64>,
+        m_m: f64,
+        wind: f64,
+        pitch: PitchMode,
+    ) -> Vector2<f64> {
+        let w = x[0].max(0.0);
+        if let PitchMode::Hold(_) = pitch {
+            return Vector2::new(0.0, -w * m_m);
+        }
+        let net = self.net_torque_at_optimal_pitch(w, wind, m_m);
+        let pinned = pitch == PitchMode::LimitRatedSpeed
+            && w >= self.turbine.rated_generator_speed()
+            && net > 0.0;
+        let dw = if pinned {
+            0.0
+        } else {
+            net / self.turbine.params().inertia
+        };
+        Vector2::new(dw, -w * m_m)
+    }
+
+    /// Integrates one control period `dt` [s] with the command held (zero-order hold).
+    pub fn step(
+        &self,
+        state: &mut PlantState,
+        cmd: &TorqueCommand,
+        wind: f64,
+        dt: f64,
+    ) -> PlantOutput {
+        let m_m = self.machine_torque(cmd.torque_ref);
+        if let PitchMode::Hold(speed) = cmd.pitch {
+            // The ideal pitch (and brake) holds the rotor; the torque reference is zero here.
+            state.generator_speed = speed;
+            let e = -speed * m_m * dt;
+            state.energy_j += e;
+            return PlantOutput {
+                machine_torque: m_m,
+                power: -speed * m_m,
+                energy_j: e,
+            };
+        }
+        let h = dt / self.substeps as f64;
+        let w_nom = self.turbine.rated_generator_speed();
+        let mut x = Vector2::new(state.generator_speed, 0.0);
+        for _ in 0..self.substeps {
+            let k1 = self.derivative(&x, m_m, wind, cmd.pitch);
+            let k2 = self.derivative(&(x + k1 * (h / 2.0)), m_m, wind, cmd.pitch);
+            let k3 = self.derivative(&(x + k2 * (h / 2.0)), m_m, wind, cmd.pitch);
+            let k4 = self.derivative(&(x + k3 * h), m_m, wind, cmd.pitch);
+            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            if cmd.pitch == PitchMode::LimitRatedSpeed && x[0] > w_nom {
+                x[0] = w_nom;
+            }
+            // The rotor does not turn backwards.
+            x[0] = x[0].max(0.0);
+        }
+        state.generator_speed = x[0];
+        state.energy_j += x[1];
+        PlantOutput {
+            machine_torque: m_m,
+            power: -x[0] * m_m,
+            energy_j: x[1],
+        }
+    }
+
+    /// Whether the loop has settled: |dω_M/dt| · T_s ≤ tol · ω_M (with the command the
+    /// controller will give at this state).
+    pub fn is_settled(
+        &self,
+        state: &PlantState,
+        cmd: &TorqueCommand,
+        wind: f64,
+        period: f64,
+        tolerance: f64,
+    ) -> bool {
+        let x = Vector2::new(state.generator_speed, 0.0);
+        let d = self.derivative(&x, self.machine_torque(cmd.torque_ref), wind, cmd.pitch);
+        let scale = state
+            .generator_speed
+            .max(1e-3 * self.turbine.rated_generator_speed());
+        d[0].abs() * period <= tolerance * scale
+    }
+
+    /// The pitch angle β [°] the ideal pitch sets at this state: β_opt, or the angle that
+    /// balances the torques at ω_M,nom when it holds the speed there.
+    pub fn pitch_angle(&self, state: &PlantState, cmd: &TorqueCommand, wind: f64) -> f64 {
+        let t = &self.turbine;
+        let beta_opt = t.mpp().beta_opt_deg;
+        let w_nom = t.rated_generator_speed();
+        let m_m = self.machine_torque(cmd.torque_ref);
+        if cmd.pitch != PitchMode::LimitRatedSpeed
+            || state.generator_speed < w_nom * (1.0 - 1e-9)
+            || self.net_torque_at_optimal_pitch(w_nom, wind, m_m) <= 0.0
+        {
+            return beta_opt;
+        }
+        let g = t.params().gear_ratio;
+        let net = |beta: f64| t.aero_torque(w_nom / g, wind, beta) / g + m_m;
+        let beta_max = t.params().pitch_max_deg;
+        if net(beta_max) > 0.0 {
+            return beta_max;
+        }
+        crate::cp::bisect(net, beta_opt, beta_max)
+    }
+
+    /// The steady state a sample starts from when no earlier state is known (at the start of a
+    /// series and after a gap): the regime's equilibrium, ω_M = g_r λ*_γ v / r in II,
+    /// ω_M,nom in III and IV, the MPPT speed in I.
+    pub fn initial_state(&self, wind: f64, lambda_star: f64) -> PlantState {
+        use crate::control::Regime;
+        let t = &self.turbine;
+        let p = t.params();
+        let w = match t.regime(wind) {
+            Regime::II => p.gear_ratio * lambda_star * wind / p.rotor_radius,
+            Regime::III | Regime::IV => t.rated_generator_speed(),
+            Regime::I => t.idle_generator_speed(),
+        };
+        PlantState {
+            generator_speed: w,
+            energy_j: 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{Measurement, Regime, RegimeController};
+
+    #[test]
+    fn energy_is_integral_of_power_at_constant_speed() {
+        // Pinned at rated speed in regime III: power is exactly γ p_nom.
+        let t = Turbine::paper();
+        let plant = GammaPlant::new(t.clone(), 0.8);
+        let ctl = RegimeController::new(&t);
+        let mut s = PlantState {
+            generator_speed: t.rated_generator_speed(),
+            energy_j: 0.0,
+        };
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 15.0,
+            generator_speed: s.generator_speed,
+        });
+        assert_eq!(cmd.regime, Regime::III);
+        let out = plant.step(&mut s, &cmd, 15.0, 1.0);
+        assert!((out.power - 0.8 * t.rated_power()).abs() < 1e-6 * t.rated_power());
+        assert!((out.energy_j - 0.8 * t.rated_power()).abs() < 1e-6 * t.rated_power());
+        let beta = plant.pitch_angle(&s, &cmd, 15.0);
+        assert!(beta > 0.0 && beta < 45.0, "{beta}");
+        // The pitch angle balances the torques.
+        let g = t.params().gear_ratio;
+        let net = t.aero_torque(s.generator_speed / g, 15.0, beta) / g + out.machine_torque;
+        assert!(net.abs() < 1e-3 * t.rated_generator_torque(), "{net}");
+    }
+
+    #[test]
+    fn zero_wind_and_standstill_give_no_nan() {
+        let t = Turbine::paper();
+        let plant = GammaPlant::new(t.clone(), 1.0);
+        let ctl = RegimeController::new(&t);
+        let mut s = PlantState {
+            generator_speed: 0.0,
+            energy_j: 0.0,
+        };
+        for v in [0.0, 5.0, 30.0] {
+            let cmd = ctl.command(&Measurement {
+                wind_speed: v,
+                generator_speed: s.generator_speed,
+            });
+            plant.step(&mut s, &cmd, v, 1.0);
+            assert!(s.generator_speed.is_finite() && s.energy_j.is_finite());
+        }
+    }
+}

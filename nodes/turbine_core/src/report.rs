@@ -1,0 +1,646 @@
+//! The study report: the JSON document later tools rely on, and a text table like Table II.
+
+use std::collections::HashMap;
+use std::fmt::Write as _;
+
+use serde::{Deserialize, Serialize};
+
+use crate::study::{DynamicStats, GammaRun, Method, Study, run_gamma};
+use crate::turbine::Turbine;
+use crate::wind::Series;
+
+/// Energy per regime [Wh].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ByRegime {
+    /// Regime I.
+    #[serde(rename = "I")]
+    pub i: f64,
+    /// Regime II.
+    #[serde(rename = "II")]
+    pub ii: f64,
+    /// Regime III.
+    #[serde(rename = "III")]
+    pub iii: f64,
+    /// Regime IV.
+    #[serde(rename = "IV")]
+    pub iv: f64,
+}
+
+impl From<[f64; 4]> for ByRegime {
+    fn from(v: [f64; 4]) -> Self {
+        ByRegime {
+            i: v[0],
+            ii: v[1],
+            iii: v[2],
+            iv: v[3],
+        }
+    }
+}
+
+/// Loss per regime where γ acts [Wh].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LossByRegime {
+    /// Regime II: c*_P,γ below c*_P,opt.
+    #[serde(rename = "II")]
+    pub ii: f64,
+    /// Regime III: γ p_nom below p_nom.
+    #[serde(rename = "III")]
+    pub iii: f64,
+}
+
+/// The wind data used.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WindInfo {
+    /// The file.
+    pub path: String,
+    /// Rows.
+    pub samples: u64,
+    /// Rows with a value.
+    pub valid: u64,
+    /// Rows without (missing, or invalid counted as missing).
+    pub missing: u64,
+    /// Duration of each sample [s].
+    pub step_s: f64,
+    /// Invalid values counted as missing.
+    #[serde(default)]
+    pub invalid: u64,
+    /// Gaps in the time stamps.
+    #[serde(default)]
+    pub gaps: u64,
+    /// Steps absent in those gaps.
+    #[serde(default)]
+    pub absent_steps: u64,
+    /// valid / (rows + absent steps).
+    #[serde(default)]
+    pub availability: f64,
+    /// First time stamp (RFC 3339).
+    #[serde(default)]
+    pub start: String,
+    /// Last time stamp (RFC 3339).
+    #[serde(default)]
+    pub end: String,
+}
+
+impl WindInfo {
+    /// Summarises a series.
+    pub fn of(series: &Series) -> Self {
+        WindInfo {
+            path: series.path.clone(),
+            samples: series.len() as u64,
+            valid: series.valid() as u64,
+            missing: series.missing as u64,
+            step_s: series.step_s,
+            invalid: series.invalid as u64,
+            gaps: series.gaps.len() as u64,
+            absent_steps: series.gaps.iter().map(|g| g.absent_steps).sum(),
+            availability: series.availability(),
+            start: series
+                .samples
+                .first()
+                .map_or(String::new(), |s| crate::wind::format_time(s.time_ms)),
+            end: series
+                .samples
+                .last()
+                .map_or(String::new(), |s| crate::wind::format_time(s.time_ms)),
+        }
+    }
+}
+
+/// The turbine and its derived constants.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TurbineInfo {
+    /// λ*_opt.
+    pub lambda_opt: f64,
+    /// c*_P,opt.
+    pub cp_opt: f64,
+    /// β_opt [°].
+    pub beta_opt_deg: f64,
+    /// p_T,nom [W].
+    pub p_nom_w: f64,
+    /// ω_M,nom [rad/s].
+    pub omega_nom_rad_s: f64,
+    /// m_M,nom [N m].
+    pub m_nom_nm: f64,
+    /// k*_P [N m s²].
+    pub k_opt: f64,
+    /// Largest γ with a stable regime-II equilibrium.
+    pub gamma_max: f64,
+    /// r_T [m].
+    pub rotor_radius_m: f64,
+    /// ρ [kg/m³].
+    pub air_density_kg_m3: f64,
+    /// g_r.
+    pub gear_ratio: f64,
+    /// Θ [kg m²].
+    pub inertia_kg_m2: f64,
+    /// Thresholds [m/s]: cut-in, nominal, cut-out.
+    pub wind_thresholds_mps: [f64; 3],
+    /// Tariff [€/kWh].
+    pub tariff_eur_per_kwh: f64,
+    /// The c_P surface.
+    pub cp_surface: String,
+    /// Regime-III law.
+    pub regime3_law: String,
+}
+
+impl TurbineInfo {
+    /// Describes a turbine.
+    pub fn of(t: &Turbine) -> Self {
+        let p = t.params();
+        TurbineInfo {
+            lambda_opt: t.mpp().lambda_opt,
+            cp_opt: t.mpp().cp_opt,
+            beta_opt_deg: t.mpp().beta_opt_deg,
+            p_nom_w: t.rated_power(),
+            omega_nom_rad_s: t.rated_generator_speed(),
+            m_nom_nm: t.rated_generator_torque(),
+            k_opt: t.k_opt(),
+            gamma_max: t.gamma_max(),
+            rotor_radius_m: p.rotor_radius,
+            air_density_kg_m3: p.air_density,
+            gear_ratio: p.gear_ratio,
+            inertia_kg_m2: p.inertia,
+            wind_thresholds_mps: [
+                p.cut_in_wind_speed,
+                p.rated_wind_speed,
+                p.cut_out_wind_speed,
+            ],
+            tariff_eur_per_kwh: p.tariff_eur_per_kwh,
+            cp_surface: t.surface().name(),
+            regime3_law: t.regime3_law().as_str().to_string(),
+        }
+    }
+}
+
+/// The result for one γ.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GammaResult {
+    /// γ.
+    pub gamma: f64,
+    /// c*_P,γ.
+    pub cp_star: f64,
+    /// λ*_γ.
+    pub lambda_star: f64,
+    /// Total energy [Wh].
+    pub energy_wh: f64,
+    /// Energy per regime [Wh].
+    pub energy_by_regime_wh: ByRegime,
+    /// Earnings at the tariff [€].
+    pub earnings_eur: f64,
+    /// Energy lost against γ = 1 [Wh] (negative: a gain).
+    pub loss_wh: f64,
+    /// Loss in % of the γ = 1 energy.
+    pub loss_pct: f64,
+    /// Loss per regime [Wh].
+    pub loss_by_regime_wh: LossByRegime,
+}
+
+/// How far the dynamic energies are from the steady-state ones.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DynamicComparison {
+    /// γ.
+    pub gamma: f64,
+    /// Steady-state energy [Wh].
+    pub steady_state_wh: f64,
+    /// Dynamic energy [Wh].
+    pub dynamic_wh: f64,
+    /// (dynamic − steady) / steady [%].
+    pub difference_pct: f64,
+    /// dynamic − steady per regime [Wh].
+    pub difference_by_regime_wh: ByRegime,
+    /// Loop counters.
+    pub stats: DynamicStats,
+}
+
+/// The model against the turbine's measured output.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeasuredComparison {
+    /// The power file.
+    pub path: String,
+    /// Its power column.
+    pub column: String,
+    /// Factor to W from the column's unit.
+    pub unit_to_w: f64,
+    /// Rows with a value.
+    pub valid: u64,
+    /// Measured net energy over its valid rows [Wh] (consumption while idle subtracted).
+    pub measured_energy_wh: f64,
+    /// Measured exported energy over its valid rows [Wh]: positive power only, as SCADA energy
+    /// counters report production (the model has no idle consumption).
+    pub measured_export_wh: f64,
+    /// Samples with both a wind and a power value.
+    pub common_samples: u64,
+    /// Measured exported energy on those [Wh].
+    pub measured_common_wh: f64,
+    /// Model energy (γ = 1, this method's steady state) on those [Wh].
+    pub model_common_wh: f64,
+    /// model / measured export on the common samples.
+    pub model_over_measured: f64,
+}
+
+/// The JSON report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// `steady-state` or `dynamic`.
+    pub method: Method,
+    /// The wind data.
+    pub wind: WindInfo,
+    /// The turbine.
+    pub turbine: TurbineInfo,
+    /// One entry per γ.
+    pub results: Vec<GammaResult>,
+    /// For the dynamic method: the same γ by the steady-state method, and the difference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamic_vs_steady_state: Option<Vec<DynamicComparison>>,
+    /// Against measured power, when given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measured: Option<MeasuredComparison>,
+}
+
+/// Turns a run into a result line against the reference.
+pub fn gamma_result(turbine: &Turbine, run: &GammaRun, reference: &GammaRun) -> GammaResult {
+    let e = run.energy_wh();
+    let e_ref = reference.energy_wh();
+    let loss = e_ref - e;
+    GammaResult {
+        gamma: run.operating_point.gamma,
+        cp_star: run.operating_point.cp_star,
+        lambda_star: run.operating_point.lambda_star,
+        energy_wh: e,
+        energy_by_regime_wh: run.energy_by_regime_wh.into(),
+        earnings_eur: e / 1000.0 * turbine.params().tariff_eur_per_kwh,
+        loss_wh: loss,
+        loss_pct: if e_ref > 0.0 {
+            100.0 * loss / e_ref
+        } else {
+            0.0
+        },
+        loss_by_regime_wh: LossByRegime {
+            ii: reference.energy_by_regime_wh[1] - run.energy_by_regime_wh[1],
+            iii: reference.energy_by_regime_wh[2] - run.energy_by_regime_wh[2],
+        },
+    }
+}
+
+impl Report {
+    /// Builds the report of a study. For the dynamic method the steady-state runs are computed
+    /// too (they are cheap) for the comparison.
+    pub fn new(turbine: &Turbine, wind: &Series, study: &Study) -> Self {
+        let results = study
+            .runs
+            .iter()
+            .map(|r| gamma_result(turbine, r, &study.reference))
+            .collect();
+        let dynamic_vs_steady_state = (study.method == Method::Dynamic).then(|| {
+            study
+                .runs
+                .iter()
+                .map(|r| {
+                    let g = r.operating_point.gamma;
+                    let s = run_gamma(turbine, wind, g, Method::SteadyState)
+                        .expect("γ was accepted by the dynamic run");
+                    let diff: [f64; 4] = std::array::from_fn(|i| {
+                        r.energy_by_regime_wh[i] - s.energy_by_regime_wh[i]
+                    });
+                    DynamicComparison {
+                        gamma: g,
+                        steady_state_wh: s.energy_wh(),
+                        dynamic_wh: r.energy_wh(),
+                        difference_pct: 100.0 * (r.energy_wh() - s.energy_wh()) / s.energy_wh(),
+                        difference_by_regime_wh: diff.into(),
+                        stats: r.dynamic.unwrap_or_default(),
+                    }
+                })
+                .collect()
+        });
+        Report {
+            method: study.method,
+            wind: WindInfo::of(wind),
+            turbine: TurbineInfo::of(turbine),
+            results,
+            dynamic_vs_steady_state,
+            measured: None,
+        }
+    }
+
+    /// Table II and the regime split, as text.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let w = &self.wind;
+        let _ = writeln!(
+            s,
+            "Method: {}   Wind: {} ({} to {})",
+            self.method.as_str(),
+            w.path,
+            w.start,
+            w.end
+        );
+        let _ = writeln!(
+            s,
+            "Samples: {} rows, {} valid, {} missing ({} invalid), step {} s, {} gap(s) with {} absent step(s); availability {:.2} %",
+            w.samples,
+            w.valid,
+            w.missing,
+            w.invalid,
+            w.step_s,
+            w.gaps,
+            w.absent_steps,
+            100.0 * w.availability
+        );
+        let t = &self.turbine;
+        let _ = writeln!(
+            s,
+            "Turbine: r = {} m, p_nom = {:.4} MW, λ*_opt = {:.4}, c*_P,opt = {:.5}, c_P: {}, regime III: {}",
+            t.rotor_radius_m,
+            t.p_nom_w / 1e6,
+            t.lambda_opt,
+            t.cp_opt,
+            t.cp_surface,
+            t.regime3_law
+        );
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "Table II: earnings and losses (tariff {} €/kWh)",
+            t.tariff_eur_per_kwh
+        );
+        let _ = writeln!(
+            s,
+            "  {:<22} {:>12} {:>14} {:>9}",
+            "", "Energy", "Earnings", "%"
+        );
+        let reference = self.results.iter().find(|r| r.gamma == 1.0);
+        if let Some(r) = reference {
+            let _ = writeln!(
+                s,
+                "  {:<22} {:>8.4} GWh {:>12} € {:>7.1} %",
+                "earnings (γ = 1.0)",
+                r.energy_wh / 1e9,
+                group_thousands(r.earnings_eur),
+                100.0
+            );
+        }
+        let tariff = t.tariff_eur_per_kwh;
+        for r in self.results.iter().filter(|r| r.gamma != 1.0) {
+            let label = if r.loss_wh >= 0.0 { "losses" } else { "gains" };
+            let _ = writeln!(
+                s,
+                "  {:<22} {:>8.4} GWh {:>12} € {:>7.2} %",
+                format!("{label} (γ = {})", r.gamma),
+                r.loss_wh.abs() / 1e9,
+                group_thousands(r.loss_wh.abs() / 1000.0 * tariff),
+                r.loss_pct.abs()
+            );
+        }
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "Energy by regime [GWh] and losses split by regime (Fig. 7)"
+        );
+        let _ = writeln!(
+            s,
+            "  {:>6} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} | {:>9} {:>9} {:>7} {:>7}",
+            "γ",
+            "c*_P,γ",
+            "λ*_γ",
+            "E_II",
+            "E_III",
+            "E",
+            "earn k€",
+            "loss %",
+            "ΔE_II",
+            "ΔE_III",
+            "II %",
+            "III %"
+        );
+        for r in &self.results {
+            let (share_ii, share_iii) = loss_shares(r);
+            let _ = writeln!(
+                s,
+                "  {:>6} {:>8.5} {:>9.4} {:>9.4} {:>9.4} {:>9.4} {:>8.1} {:>8.2} | {:>9.4} {:>9.4} {:>7} {:>7}",
+                r.gamma,
+                r.cp_star,
+                r.lambda_star,
+                r.energy_by_regime_wh.ii / 1e9,
+                r.energy_by_regime_wh.iii / 1e9,
+                r.energy_wh / 1e9,
+                r.earnings_eur / 1e3,
+                r.loss_pct,
+                r.loss_by_regime_wh.ii / 1e9,
+                r.loss_by_regime_wh.iii / 1e9,
+                share_ii.map_or("–".into(), |x| format!("{x:.1}")),
+                share_iii.map_or("–".into(), |x| format!("{x:.1}")),
+            );
+        }
+        if let Some(cmp) = &self.dynamic_vs_steady_state {
+            let _ = writeln!(s);
+            let _ = writeln!(s, "Dynamic against steady-state energy");
+            let _ = writeln!(
+                s,
+                "  {:>6} {:>10} {:>10} {:>9} {:>10} {:>10} {:>12} {:>10} {:>9}",
+                "γ",
+                "steady GWh",
+                "dynamic GWh",
+                "diff %",
+                "ΔE_II MWh",
+                "ΔE_III MWh",
+                "steps",
+                "skipped %",
+                "unsettled"
+            );
+            for c in cmp {
+                let total_s = (self.wind.valid as f64) * self.wind.step_s;
+                let _ = writeln!(
+                    s,
+                    "  {:>6} {:>10.4} {:>11.4} {:>9.3} {:>10.2} {:>10.2} {:>12} {:>10.2} {:>9}",
+                    c.gamma,
+                    c.steady_state_wh / 1e9,
+                    c.dynamic_wh / 1e9,
+                    c.difference_pct,
+                    c.difference_by_regime_wh.ii / 1e6,
+                    c.difference_by_regime_wh.iii / 1e6,
+                    c.stats.control_steps,
+                    100.0 * c.stats.fast_forwarded_s / total_s.max(1.0),
+                    c.stats.unsettled_samples
+                );
+            }
+        }
+        if let Some(m) = &self.measured {
+            let _ = writeln!(s);
+            let _ = writeln!(
+                s,
+                "Measured output ({}, column {}): exported {:.4} GWh (net {:.4} GWh) over {} valid rows;\n  on the {} samples with wind and power: exported {:.4} GWh, model (γ = 1) {:.4} GWh, model/measured = {:.3}",
+                m.path,
+                m.column,
+                m.measured_export_wh / 1e9,
+                m.measured_energy_wh / 1e9,
+                m.valid,
+                m.common_samples,
+                m.measured_common_wh / 1e9,
+                m.model_common_wh / 1e9,
+                m.model_over_measured
+            );
+        }
+        if self.wind.availability < 1.0
+            && self.wind.valid > 0
+            && let Some(r) = reference
+        {
+            {
+                let scale = 8760.0 * 3600.0 / (self.wind.valid as f64 * self.wind.step_s);
+                let _ = writeln!(
+                    s,
+                    "\nScaled to 8 760 h of valid data (not measured; assumes the missing time had the same wind): E(γ = 1) = {:.4} GWh/yr",
+                    r.energy_wh * scale / 1e9
+                );
+            }
+        }
+        s
+    }
+}
+
+/// The rule Table II obeys for the steady-state method: from the γ = 1 energies of regimes II and
+/// III, `ΔE_γ = E_II (1 − c*_P,γ / c*_P,opt) + E_III (1 − γ)`, split by regime.
+pub fn split_loss(
+    e_ii_wh: f64,
+    e_iii_wh: f64,
+    cp_gamma: f64,
+    cp_opt: f64,
+    gamma: f64,
+) -> LossByRegime {
+    LossByRegime {
+        ii: e_ii_wh * (1.0 - cp_gamma / cp_opt),
+        iii: e_iii_wh * (1.0 - gamma),
+    }
+}
+
+/// Shares of the loss in regimes II and III [%], when there is a loss.
+pub fn loss_shares(r: &GammaResult) -> (Option<f64>, Option<f64>) {
+    let total = r.loss_by_regime_wh.ii + r.loss_by_regime_wh.iii;
+    if total.abs() > 1e-9 * r.energy_wh.abs().max(1.0) {
+        (
+            Some(100.0 * r.loss_by_regime_wh.ii / total),
+            Some(100.0 * r.loss_by_regime_wh.iii / total),
+        )
+    } else {
+        (None, None)
+    }
+}
+
+fn group_thousands(x: f64) -> String {
+    let n = x.round() as i64;
+    let digits = n.unsigned_abs().to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    if n < 0 { format!("-{out}") } else { out }
+}
+
+/// The power unit of a column name: factor to W (`kw` → 1000, `mw` → 10⁶, else 1).
+pub fn power_unit_factor(column: &str) -> f64 {
+    let c = column.to_ascii_lowercase();
+    if c.contains("mw") {
+        1e6
+    } else if c.contains("kw") {
+        1e3
+    } else {
+        1.0
+    }
+}
+
+/// Compares measured power with the model (γ = 1, steady state) on the samples where both the
+/// wind and the power are valid, matched by time stamp.
+pub fn compare_measured(turbine: &Turbine, wind: &Series, power: &Series) -> MeasuredComparison {
+    let unit = power_unit_factor(&power.value_column);
+    let hours = power.step_s / 3600.0;
+    let valid_power = || power.samples.iter().filter_map(|s| s.value);
+    let measured_energy_wh: f64 = valid_power().map(|p| p * unit * hours).sum();
+    let measured_export_wh: f64 = valid_power().map(|p| p.max(0.0) * unit * hours).sum();
+    let op = turbine
+        .operating_point(1.0)
+        .expect("γ = 1 always has an operating point");
+    let wind_at: HashMap<i64, f64> = wind
+        .samples
+        .iter()
+        .filter_map(|s| s.value.map(|v| (s.time_ms, v)))
+        .collect();
+    let (mut n, mut measured, mut model) = (0u64, 0.0, 0.0);
+    let wind_hours = wind.step_s / 3600.0;
+    for s in &power.samples {
+        if let (Some(p), Some(&v)) = (s.value, wind_at.get(&s.time_ms)) {
+            n += 1;
+            measured += p.max(0.0) * unit * hours;
+            model += turbine.steady_power(v, &op) * wind_hours;
+        }
+    }
+    MeasuredComparison {
+        path: power.path.clone(),
+        column: power.value_column.clone(),
+        unit_to_w: unit,
+        valid: power.valid() as u64,
+        measured_energy_wh,
+        measured_export_wh,
+        common_samples: n,
+        measured_common_wh: measured,
+        model_common_wh: model,
+        model_over_measured: if measured > 0.0 {
+            model / measured
+        } else {
+            f64::NAN
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thousands() {
+        assert_eq!(group_thousands(729760.0), "729 760");
+        assert_eq!(group_thousands(48080.4), "48 080");
+        assert_eq!(group_thousands(999.0), "999");
+        assert_eq!(group_thousands(-1234567.0), "-1 234 567");
+    }
+
+    #[test]
+    fn paper_table_two_from_its_regime_split() {
+        // Table II: E_II = 3.262 GWh, E_III = 5.860 GWh at FINO1 give 6.6 / 13.5 / 20.7 % and
+        // 93 % of the γ = 0.7 loss in regime III.
+        let t = Turbine::paper();
+        let cp1 = t.operating_point(1.0).unwrap().cp_star;
+        let (e2, e3): (f64, f64) = (3.262e9, 5.860e9);
+        let total = e2 + e3;
+        assert!((total / 1e9 - 9.122).abs() < 1e-9);
+        // The paper computed with Table I's three-decimal c*_P,γ (with the exact ones γ = 0.7
+        // gives 20.75 % instead of 20.73 %).
+        let r3 = |x: f64| (x * 1000.0).round() / 1000.0;
+        for (g, pct, gwh) in [
+            (0.9, "6.6", "0.601"),
+            (0.8, "13.5", "1.231"),
+            (0.7, "20.7", "1.891"),
+        ] {
+            let cp = t.operating_point(g).unwrap().cp_star;
+            let l = split_loss(e2, e3, r3(cp), r3(cp1), g);
+            let loss = l.ii + l.iii;
+            assert_eq!(format!("{:.1}", 100.0 * loss / total), pct, "γ = {g}");
+            assert_eq!(format!("{:.3}", loss / 1e9), gwh, "γ = {g}");
+            let exact = split_loss(e2, e3, cp, cp1, g);
+            assert!((exact.ii + exact.iii - loss).abs() / loss < 5e-3);
+            if g == 0.7 {
+                assert_eq!(format!("{:.0}", 100.0 * l.iii / loss), "93");
+                assert_eq!(format!("{:.0}", 100.0 * l.ii / loss), "7");
+            }
+        }
+    }
+
+    #[test]
+    fn units() {
+        assert_eq!(power_unit_factor("active_power_kw"), 1e3);
+        assert_eq!(power_unit_factor("P_MW"), 1e6);
+        assert_eq!(power_unit_factor("power"), 1.0);
+    }
+}
