@@ -118,9 +118,29 @@ proptest! {
         let w = series(&speeds);
         let d = dynamic_run(&t, &w, gamma).unwrap();
         prop_assert!(d.energy_wh().is_finite() && d.energy_wh() >= 0.0);
-        let s = steady_state_run(&t, &w, gamma).unwrap();
-        // Never more than the steady state by more than the transients can give back.
-        prop_assert!(d.energy_wh() <= s.energy_wh() * 1.02 + 1.0);
+        // No more than the wind gives at the c_P maximum (capped at rated power in III), plus
+        // the kinetic energy the rotor can hand back at each sample (it is set to an
+        // equilibrium speed at restarts and held in I and IV).
+        let p = t.params();
+        let op = t.operating_point(gamma).unwrap();
+        let w_max = t
+            .rated_generator_speed()
+            .max(p.gear_ratio * op.lambda_star * p.rated_wind_speed / p.rotor_radius);
+        let kinetic_wh = 0.5 * p.inertia * w_max * w_max / 3600.0;
+        let best_wh: f64 = w
+            .samples
+            .iter()
+            .filter_map(|s| s.value)
+            .map(|v| match t.regime(v) {
+                Regime::II | Regime::III => t.mpp().cp_opt * t.wind_power(v) * w.step_s / 3600.0,
+                _ => 0.0,
+            })
+            .sum();
+        prop_assert!(
+            d.energy_wh() <= best_wh + w.len() as f64 * kinetic_wh,
+            "{} > {best_wh} + kinetic",
+            d.energy_wh()
+        );
         let study = run_study(&t, &w, &[gamma], Method::Dynamic).unwrap();
         prop_assert_eq!(study.runs[0].energy_wh(), d.energy_wh());
     }

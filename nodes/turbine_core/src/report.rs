@@ -64,12 +64,15 @@ pub struct WindInfo {
     /// Invalid values counted as missing.
     #[serde(default)]
     pub invalid: u64,
-    /// Gaps in the time stamps.
+    /// Periods without a valid value (missing rows or absent time stamps).
     #[serde(default)]
     pub gaps: u64,
-    /// Steps absent in those gaps.
+    /// Regular steps absent from the time stamps (rows not in the file at all).
     #[serde(default)]
     pub absent_steps: u64,
+    /// The longest gaps (up to 5), longest first.
+    #[serde(default)]
+    pub longest_gaps: Vec<crate::wind::Gap>,
     /// valid / (rows + absent steps).
     #[serde(default)]
     pub availability: f64,
@@ -84,6 +87,7 @@ pub struct WindInfo {
 impl WindInfo {
     /// Summarises a series.
     pub fn of(series: &Series) -> Self {
+        let data_gaps = series.data_gaps();
         WindInfo {
             path: series.path.clone(),
             samples: series.len() as u64,
@@ -91,8 +95,9 @@ impl WindInfo {
             missing: series.missing as u64,
             step_s: series.step_s,
             invalid: series.invalid as u64,
-            gaps: series.gaps.len() as u64,
+            gaps: data_gaps.len() as u64,
             absent_steps: series.gaps.iter().map(|g| g.absent_steps).sum(),
+            longest_gaps: data_gaps.into_iter().take(5).collect(),
             availability: series.availability(),
             start: series
                 .samples
@@ -337,16 +342,26 @@ impl Report {
         );
         let _ = writeln!(
             s,
-            "Samples: {} rows, {} valid, {} missing ({} invalid), step {} s, {} gap(s) with {} absent step(s); availability {:.2} %",
+            "Samples: {} rows, {} valid, {} missing ({} invalid), {} absent time stamp(s), step {} s; availability {:.2} %",
             w.samples,
             w.valid,
             w.missing,
             w.invalid,
-            w.step_s,
-            w.gaps,
             w.absent_steps,
+            w.step_s,
             100.0 * w.availability
         );
+        if let Some(g) = w.longest_gaps.first() {
+            let _ = writeln!(
+                s,
+                "Gaps: {} without valid data; longest {} to {} ({} steps, {:.1} days)",
+                w.gaps,
+                g.after,
+                g.before,
+                g.absent_steps,
+                g.absent_steps as f64 * w.step_s / 86_400.0
+            );
+        }
         let t = &self.turbine;
         let _ = writeln!(
             s,
@@ -464,6 +479,13 @@ impl Report {
                     c.stats.unsettled_samples
                 );
             }
+            let _ = writeln!(
+                s,
+                "  Why: after each wind change the rotor takes tens of seconds to reach the new\n  \
+                 equilibrium (off the c_P maximum meanwhile: regime II); where the wind cannot\n  \
+                 deliver rated power at rated speed (just above v_nom when p_nom > c*_opt p_W(v_nom))\n  \
+                 the loop runs below it while the steady-state method books γ p_nom (regime III)."
+            );
         }
         if let Some(m) = &self.measured {
             let _ = writeln!(s);

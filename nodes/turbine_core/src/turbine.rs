@@ -470,6 +470,40 @@ mod tests {
     }
 
     #[test]
+    fn tabulated_surface_reproduces_the_analytic_one() {
+        // Sample c_P,2 on a fine grid, write it as a matrix file, load it through the parameter.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cp.csv");
+        let betas: Vec<f64> = (0..=10).map(|j| j as f64 * 2.0).collect();
+        let mut text = String::from("lambda");
+        for b in &betas {
+            text.push_str(&format!(",{b}"));
+        }
+        text.push('\n');
+        for i in 0..=360 {
+            let l = 2.0 + i as f64 * 0.05;
+            text.push_str(&format!("{l}"));
+            for b in &betas {
+                text.push_str(&format!(",{}", crate::cp::slootweg_2003(l, *b)));
+            }
+            text.push('\n');
+        }
+        std::fs::write(&path, text).unwrap();
+        let t = Turbine::new(TurbineParams {
+            cp_table: path.to_str().unwrap().to_string(),
+            ..Default::default()
+        })
+        .unwrap();
+        assert!(t.surface().name().starts_with("table "));
+        assert!((t.mpp().lambda_opt - 6.9077).abs() < 0.03, "{:?}", t.mpp());
+        assert!((t.mpp().cp_opt - 0.441199).abs() < 1e-4);
+        for (g, cp) in [(0.9, 0.439), (0.8, 0.433), (0.7, 0.423)] {
+            let op = t.operating_point(g).unwrap();
+            assert!((op.cp_star - cp).abs() < 1e-3, "γ = {g}: {op:?}");
+        }
+    }
+
+    #[test]
     fn torque_guarded_at_standstill() {
         let t = Turbine::paper();
         let m0 = t.aero_torque(0.0, 10.0, 0.0);

@@ -129,14 +129,14 @@ pub struct Sample {
     pub line: usize,
 }
 
-/// A gap in the time stamps: rows absent from the file.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// A gap: time with no valid value.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Gap {
-    /// Time stamp of the row before the gap (RFC 3339).
+    /// Start of the gap (RFC 3339): for a gap in the time stamps, the row before it.
     pub after: String,
-    /// Time stamp of the row after the gap (RFC 3339).
+    /// End of the gap (RFC 3339): the next row (with a value, for data gaps).
     pub before: String,
-    /// Number of regular steps absent.
+    /// Number of regular steps without a value.
     pub absent_steps: u64,
 }
 
@@ -190,6 +190,43 @@ impl Series {
         } else {
             self.valid() as f64 / n as f64
         }
+    }
+
+    /// Periods without a valid value: runs of missing rows and absent time stamps between two
+    /// valid samples (and at either end), longest first.
+    pub fn data_gaps(&self) -> Vec<Gap> {
+        let step_ms = (self.step_s * 1000.0).round() as i64;
+        let mut gaps = Vec::new();
+        let mut last_valid: Option<i64> = None;
+        let mut first_missing: Option<i64> = None;
+        for s in &self.samples {
+            if s.value.is_none() {
+                first_missing.get_or_insert(s.time_ms);
+                continue;
+            }
+            let start = last_valid.map(|t| t + step_ms).or(first_missing);
+            if let Some(start) = start
+                && s.time_ms > start
+            {
+                gaps.push(Gap {
+                    after: format_time(start),
+                    before: format_time(s.time_ms),
+                    absent_steps: ((s.time_ms - start) as f64 / step_ms as f64).ceil() as u64,
+                });
+            }
+            last_valid = Some(s.time_ms);
+            first_missing = None;
+        }
+        if let (Some(start), Some(last)) = (first_missing, self.samples.last()) {
+            gaps.push(Gap {
+                after: format_time(start),
+                before: format_time(last.time_ms + step_ms),
+                absent_steps: ((last.time_ms + step_ms - start) as f64 / step_ms as f64).ceil()
+                    as u64,
+            });
+        }
+        gaps.sort_by_key(|g| std::cmp::Reverse(g.absent_steps));
+        gaps
     }
 
     /// Reads a series from a file.
@@ -606,6 +643,16 @@ mod tests {
         assert_eq!(s.gaps.len(), 1);
         assert_eq!(s.gaps[0].absent_steps, 2);
         assert_eq!(s.expected_steps(), 7);
+        // Data gaps: rows 600 and 1200 missing, then 1800–2400 absent: one gap of 4 steps.
+        let g = s.data_gaps();
+        assert_eq!(g.len(), 1, "{g:?}");
+        assert_eq!(g[0].absent_steps, 4);
+        assert_eq!(g[0].after, "1970-01-01T00:10:00Z");
+        assert_eq!(g[0].before, "1970-01-01T00:50:00Z");
         assert!((s.availability() - 3.0 / 7.0).abs() < 1e-12);
+        let ends =
+            Series::parse("time,ws\n0,\n600,1\n1200,\n", "w.csv", &ReadOptions::wind()).unwrap();
+        let steps: Vec<u64> = ends.data_gaps().iter().map(|g| g.absent_steps).collect();
+        assert_eq!(steps, vec![1, 1]);
     }
 }
