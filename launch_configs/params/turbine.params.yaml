@@ -38,4 +38,4 @@
     # Skip to the next wind change once the loop has settled (dynamic method).
     fast_forward: true
     # Settling tolerance of the fast-forward: relative change of ω_M over one control period, and relative torque imbalance.
-    fast_forward_tolerance: 1e-7
+    fast_forward_tolerance: 1e-6

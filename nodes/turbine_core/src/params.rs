@@ -151,6 +151,22 @@ impl ParamType for Vec<f64> {
     const TYPE_NAME: &'static str = "double array";
 }
 
+impl ParamType for Vec<String> {
+    fn from_param(value: &ParamValue) -> Option<Self> {
+        match value {
+            ParamValue::StringArray(v) => Some(v.clone()),
+            ParamValue::String(s) => Some(vec![s.clone()]),
+            // An empty YAML list has no element type.
+            ParamValue::DoubleArray(v) if v.is_empty() => Some(Vec::new()),
+            _ => None,
+        }
+    }
+    fn to_param(&self) -> ParamValue {
+        ParamValue::StringArray(self.clone())
+    }
+    const TYPE_NAME: &'static str = "string array";
+}
+
 /// What a parameter is: name, description (from the doc comment) and current value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamDescriptor {
@@ -265,7 +281,7 @@ macro_rules! parameter_struct {
         }
     ) => {
         $(#[$meta])*
-        #[derive(Clone, Debug, PartialEq, serde::Serialize)]
+        #[derive(Clone, Debug, PartialEq)]
         pub struct $name {
             $( $(#[doc = $doc])+ pub $field: $ty, )*
         }

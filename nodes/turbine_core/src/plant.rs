@@ -140,6 +140,14 @@ impl GammaPlant {
         }
     }
 
+    /// Energy [J] of a sample held at a steady state for `duration` [s] under `cmd`: the
+    /// steady-state method, −ω_M γ m_M,ref · duration. At the equilibria of
+    /// [`GammaPlant::initial_state`] this is c*_P,γ p_W · duration in II and γ p_nom · duration in
+    /// III, (11) and (15).
+    pub fn steady_energy(&self, state: &PlantState, cmd: &TorqueCommand, duration: f64) -> f64 {
+        -state.generator_speed * self.machine_torque(cmd.torque_ref) * duration
+    }
+
     /// Whether the loop has settled: |dω_M/dt| · T_s ≤ tol · ω_M (with the command the
     /// controller will give at this state).
     pub fn is_settled(
@@ -228,6 +236,30 @@ mod tests {
         let g = t.params().gear_ratio;
         let net = t.aero_torque(s.generator_speed / g, 15.0, beta) / g + out.machine_torque;
         assert!(net.abs() < 1e-3 * t.rated_generator_torque(), "{net}");
+    }
+
+    #[test]
+    fn steady_energy_through_the_controller_equals_the_paper_formula() {
+        let t = Turbine::paper();
+        let ctl = RegimeController::new(&t);
+        for g in [1.0, 0.9, 0.7, 1.2] {
+            let plant = GammaPlant::new(t.clone(), g);
+            let op = t.operating_point(g).unwrap();
+            for i in 0..300 {
+                let v = i as f64 * 0.1;
+                let s = plant.initial_state(v, op.lambda_star);
+                let cmd = ctl.command(&Measurement {
+                    wind_speed: v,
+                    generator_speed: s.generator_speed,
+                });
+                let e = plant.steady_energy(&s, &cmd, 600.0);
+                let paper = t.steady_power(v, &op) * 600.0;
+                assert!(
+                    (e - paper).abs() <= 1e-12 * paper.abs().max(1.0),
+                    "γ = {g}, v = {v}: {e} vs {paper}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -101,7 +101,9 @@ proptest! {
                 prop_assert!((lambda - op.lambda_star).abs() < 1e-4, "λ = {lambda}, λ* = {}", op.lambda_star);
                 prop_assert!((last_power - op.cp_star * t.wind_power(v)).abs() < 1e-4 * t.rated_power());
             }
-            Regime::III if v >= 11.5 => {
+            // Rated speed is held where the wind can give γ p_nom there (not just above v_nom,
+            // nor for γ > 1 at moderate winds).
+            Regime::III if t.aero_power(t.rated_rotor_speed(), v, 0.0) >= 1.02 * gamma * t.rated_power() => {
                 prop_assert!((state.generator_speed - t.rated_generator_speed()).abs() < 1e-9);
                 prop_assert!((last_power - gamma * t.rated_power()).abs() < 1e-6 * t.rated_power());
             }

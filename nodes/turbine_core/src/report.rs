@@ -243,6 +243,23 @@ pub struct MeasuredComparison {
     pub model_over_measured: f64,
 }
 
+/// How a run was executed, for reports written by the node set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Execution {
+    /// `dds` for the node set.
+    pub transport: String,
+    /// `lockstep` (deterministic) or `paced` (real communication delay).
+    pub mode: String,
+    /// Simulated time per wall time (0 in lockstep).
+    pub speedup: f64,
+    /// The turbines' namespaces, in the order of `results`.
+    pub turbines: Vec<String>,
+    /// Where the γ = 1 reference came from: `graph` (a turbine of the run) or `in-process`.
+    pub reference: String,
+    /// Wall-clock duration of the run [s].
+    pub wall_s: f64,
+}
+
 /// The JSON report.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -260,6 +277,9 @@ pub struct Report {
     /// Against measured power, when given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub measured: Option<MeasuredComparison>,
+    /// For runs of the node set: how it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub execution: Option<Execution>,
 }
 
 /// Turns a run into a result line against the reference.
@@ -325,6 +345,7 @@ impl Report {
             results,
             dynamic_vs_steady_state,
             measured: None,
+            execution: None,
         }
     }
 
@@ -485,6 +506,30 @@ impl Report {
                  equilibrium (off the c_P maximum meanwhile: regime II); where the wind cannot\n  \
                  deliver rated power at rated speed (just above v_nom when p_nom > c*_opt p_W(v_nom))\n  \
                  the loop runs below it while the steady-state method books γ p_nom (regime III)."
+            );
+        }
+        if let Some(x) = &self.execution {
+            let _ = writeln!(s);
+            let _ = writeln!(
+                s,
+                "Run: {} over {}, {} turbine(s), γ = 1 reference from the {}, {:.2} s wall{}",
+                x.mode,
+                x.transport,
+                x.turbines.len(),
+                if x.reference == "graph" {
+                    "graph"
+                } else {
+                    "in-process core"
+                },
+                x.wall_s,
+                if x.mode == "paced" {
+                    format!(
+                        " (speed-up {}; commands applied with their real delay)",
+                        x.speedup
+                    )
+                } else {
+                    String::new()
+                }
             );
         }
         if let Some(m) = &self.measured {

@@ -57,7 +57,7 @@ crate::parameter_struct! {
         fast_forward: bool = true,
         /// Settling tolerance of the fast-forward: relative change of ω_M over one control
         /// period, and relative torque imbalance.
-        fast_forward_tolerance: f64 = 1e-7,
+        fast_forward_tolerance: f64 = 1e-6,
     }
 }
 

@@ -127,6 +127,8 @@ pub struct Sample {
     pub value: Option<f64>,
     /// 1-based line in the file.
     pub line: usize,
+    /// The value was invalid and counted as missing.
+    pub invalid: bool,
 }
 
 /// A gap: time with no valid value.
@@ -229,6 +231,22 @@ impl Series {
         gaps
     }
 
+    /// The first `n` rows only (counts and gaps recomputed).
+    pub fn truncated(&self, n: usize) -> Series {
+        let samples: Vec<Sample> = self.samples.iter().take(n).copied().collect();
+        let step_ms = (self.step_s * 1000.0).round() as i64;
+        Series {
+            path: self.path.clone(),
+            time_column: self.time_column.clone(),
+            value_column: self.value_column.clone(),
+            missing: samples.iter().filter(|s| s.value.is_none()).count(),
+            invalid: samples.iter().filter(|s| s.invalid).count(),
+            gaps: find_gaps(&samples, step_ms),
+            samples,
+            step_s: self.step_s,
+        }
+    }
+
     /// Reads a series from a file.
     pub fn read(path: &Path, options: &ReadOptions) -> Result<Self, SeriesError> {
         let shown = path.display().to_string();
@@ -303,6 +321,7 @@ impl Series {
 
         let mut samples: Vec<Sample> = Vec::new();
         let (mut missing, mut invalid) = (0, 0);
+        let mut row_invalid;
         for record in reader.records() {
             let record = record.map_err(|e| SeriesError::Row {
                 path: path.to_string(),
@@ -340,16 +359,17 @@ impl Series {
                 }
             }
             let cell = record.get(value_idx).unwrap_or("");
+            row_invalid = false;
             let value = if is_missing(cell) {
                 missing += 1;
                 None
             } else {
                 match check_value(cell, &options.kind) {
                     Ok(v) => Some(v),
-                    Err(reason) if options.invalid_as_missing => {
-                        let _ = reason;
+                    Err(_) if options.invalid_as_missing => {
                         missing += 1;
                         invalid += 1;
+                        row_invalid = true;
                         None
                     }
                     Err(reason) => {
@@ -364,6 +384,7 @@ impl Series {
                 time_ms,
                 value,
                 line,
+                invalid: row_invalid,
             });
         }
         if samples.len() < 2 {
@@ -643,6 +664,8 @@ mod tests {
         assert_eq!(s.gaps.len(), 1);
         assert_eq!(s.gaps[0].absent_steps, 2);
         assert_eq!(s.expected_steps(), 7);
+        let t = s.truncated(3);
+        assert_eq!((t.len(), t.missing, t.invalid, t.gaps.len()), (3, 2, 2, 0));
         // Data gaps: rows 600 and 1200 missing, then 1800–2400 absent: one gap of 4 steps.
         let g = s.data_gaps();
         assert_eq!(g.len(), 1, "{g:?}");

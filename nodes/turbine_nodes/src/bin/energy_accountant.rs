@@ -1,0 +1,234 @@
+//! `energy_accountant`: books every turbine's energy per sample, exactly once, by regime;
+//! publishes running totals and the flow-control progress; at the end writes the report (the
+//! `turbine study` JSON format) and prints Table II.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use futures::StreamExt;
+use futures::stream::select_all;
+use turbine_core::accounting::EnergyLedger;
+use turbine_core::parameter_struct;
+use turbine_core::report::{Execution, Report};
+use turbine_core::study::{DynamicStats, GammaRun, Method, Study, run_gamma};
+use turbine_core::{Turbine, TurbineParams};
+use turbine_interfaces::{EnergyReport, Header, SampleEnergy, StudyProgress};
+use turbine_nodes::{StudyParams, WindParams, energy_qos, regime_of, run_node, topics};
+use turbine_ros::node::{RosNode, latched_qos};
+
+parameter_struct! {
+    /// Accounting settings.
+    pub struct AccountantParams {
+        /// Namespaces of the turbines to account (`/gamma_0_9`, …); empty: the one turbine in
+        /// this node's own namespace.
+        turbines: Vec<String> = Vec::new(),
+        /// Where to write the JSON report when the study is complete; empty: nowhere.
+        report: String = String::new(),
+        /// Publish each turbine's running energy every this many samples.
+        energy_every: i64 = 144,
+    }
+}
+
+/// One turbine's books.
+struct Books {
+    name: String,
+    ledger: EnergyLedger,
+    gamma: Option<f64>,
+    stats: DynamicStats,
+    previous_valid: bool,
+    energy_pub: ros2_client::dds::Publisher<EnergyReport>,
+}
+
+fn main() -> ExitCode {
+    run_node(account)
+}
+
+async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
+    let started = Instant::now();
+    let (mut params, mut study, mut wind, mut settings) = (
+        TurbineParams::default(),
+        StudyParams::default(),
+        WindParams::default(),
+        AccountantParams::default(),
+    );
+    let mut node = RosNode::start(
+        "energy_accountant",
+        args,
+        &mut [&mut params, &mut study, &mut wind, &mut settings],
+    )?;
+    study.validate()?;
+    let method = study.method()?;
+    if settings.energy_every < 1 {
+        bail!(
+            "parameter `energy_every` must be >= 1, got {}",
+            settings.energy_every
+        );
+    }
+    let turbine = Turbine::new(params)?;
+    let series = wind.read()?;
+    let total = series.len() as u64;
+    let names: Vec<String> = if settings.turbines.is_empty() {
+        vec![String::new()]
+    } else {
+        settings.turbines.clone()
+    };
+    let topic = |ns: &str, t: &str| {
+        if ns.is_empty() {
+            t.to_string()
+        } else {
+            format!("{}/{t}", ns.trim_end_matches('/'))
+        }
+    };
+    let mut subs = Vec::new();
+    let mut books = Vec::new();
+    for ns in &names {
+        subs.push(
+            node.subscription::<SampleEnergy>(&topic(ns, topics::SAMPLE_ENERGY), &energy_qos())?,
+        );
+        books.push(Books {
+            name: if ns.is_empty() {
+                node.identity().namespace.clone()
+            } else {
+                ns.clone()
+            },
+            ledger: EnergyLedger::new(),
+            gamma: None,
+            stats: DynamicStats::default(),
+            previous_valid: false,
+            energy_pub: node.publisher::<EnergyReport>(
+                &topic(ns, topics::ENERGY),
+                &turbine_ros::node::data_qos(10),
+            )?,
+        });
+    }
+    let progress_pub = node.publisher::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
+    node.info(&format!(
+        "accounting {} turbine(s) over {} samples of {}",
+        names.len(),
+        total,
+        series.path
+    ));
+    let tariff = turbine.params().tariff_eur_per_kwh;
+    let publish_energy = |b: &Books, t: f64| {
+        let e = b.ledger.by_regime_wh();
+        let _ = b.energy_pub.publish(EnergyReport {
+            header: Header::at(t),
+            turbine: b.name.clone(),
+            gamma: b.gamma.unwrap_or(f64::NAN),
+            samples_accounted: b.ledger.samples(),
+            samples_total: total,
+            energy_by_regime: e,
+            energy: b.ledger.total_wh(),
+            earnings: b.ledger.total_wh() / 1000.0 * tariff,
+        });
+    };
+
+    let mut streams = select_all(
+        subs.iter()
+            .enumerate()
+            .map(|(i, s)| s.async_stream().map(move |m| (i, m)).boxed()),
+    );
+    let mut done = 0u64;
+    while done < total {
+        let (i, m) = streams.next().await.context("energy streams ended")?;
+        let (se, _) = m.map_err(|e| anyhow!("sample energy of {}: {e:?}", books[i].name))?;
+        let b = &mut books[i];
+        let what = |e: &dyn std::fmt::Display| anyhow!("turbine {}: {e}", b.name);
+        if se.valid {
+            let regime = regime_of(se.regime).ok_or_else(|| {
+                anyhow!("turbine {}: sample {} has no regime", b.name, se.sequence)
+            })?;
+            b.ledger
+                .record(se.sequence, regime, se.energy / 3600.0)
+                .map_err(|e| what(&e))?;
+            if method == Method::Dynamic {
+                b.stats.control_steps += u64::from(se.control_steps);
+                b.stats.fast_forwarded_s += se.fast_forwarded;
+                b.stats.unsettled_samples += u64::from(!se.settled);
+                b.stats.restarts += u64::from(!b.previous_valid);
+            }
+            match b.gamma {
+                None => b.gamma = Some(se.gamma),
+                Some(g) if g != se.gamma => bail!(
+                    "turbine {}: gamma changed from {g} to {} at sample {}",
+                    b.name,
+                    se.gamma,
+                    se.sequence
+                ),
+                Some(_) => {}
+            }
+        } else {
+            b.ledger.record_missing(se.sequence).map_err(|e| what(&e))?;
+        }
+        b.previous_valid = se.valid;
+        let n = b.ledger.samples();
+        if n % settings.energy_every as u64 == 0 || n == total {
+            publish_energy(b, se.header.stamp.as_secs_f64());
+        }
+        let now_done = books.iter().map(|b| b.ledger.samples()).min().unwrap_or(0);
+        if now_done > done {
+            done = now_done;
+            progress_pub
+                .publish(StudyProgress {
+                    header: se.header.clone(),
+                    samples_done: done,
+                    samples_total: total,
+                    complete: false,
+                })
+                .map_err(|e| anyhow!("publishing progress: {e:?}"))?;
+        }
+    }
+
+    // Every sample of every turbine is booked once: the report.
+    let mut runs = Vec::new();
+    for b in &books {
+        b.ledger
+            .finish(total)
+            .map_err(|e| anyhow!("turbine {}: {e}", b.name))?;
+        let gamma = b
+            .gamma
+            .ok_or_else(|| anyhow!("turbine {}: no valid sample", b.name))?;
+        runs.push(GammaRun {
+            operating_point: turbine.operating_point(gamma)?,
+            energy_by_regime_wh: b.ledger.by_regime_wh(),
+            dynamic: (method == Method::Dynamic).then_some(b.stats),
+        });
+    }
+    let (reference, source) = match runs.iter().find(|r| r.operating_point.gamma == 1.0) {
+        Some(r) => (r.clone(), "graph"),
+        None => (run_gamma(&turbine, &series, 1.0, method)?, "in-process"),
+    };
+    let run = Study {
+        method,
+        runs,
+        reference,
+    };
+    let mut report = Report::new(&turbine, &series, &run);
+    report.execution = Some(Execution {
+        transport: "dds".into(),
+        mode: if study.paced() { "paced" } else { "lockstep" }.into(),
+        speedup: study.speedup,
+        turbines: books.iter().map(|b| b.name.clone()).collect(),
+        reference: source.into(),
+        wall_s: started.elapsed().as_secs_f64(),
+    });
+    if !settings.report.is_empty() {
+        let text = serde_json::to_string_pretty(&report)? + "\n";
+        std::fs::write(&settings.report, text)
+            .with_context(|| format!("cannot write the report to {}", settings.report))?;
+        node.info(&format!("report written to {}", settings.report));
+    }
+    print!("{}", report.table());
+    progress_pub
+        .publish(StudyProgress {
+            header: Header::default(),
+            samples_done: total,
+            samples_total: total,
+            complete: true,
+        })
+        .map_err(|e| anyhow!("publishing completion: {e:?}"))?;
+    // Let the latched completion reach every node before this participant goes away.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    Ok(())
+}

@@ -1,0 +1,289 @@
+//! Shared wiring of the four node binaries: their parameters, topic names and QoS, the
+//! conversions between core objects and messages, and the process entry point. No physics here:
+//! every number comes from `turbine_core`.
+
+use std::future::Future;
+use std::process::ExitCode;
+
+use turbine_core::control::{PitchMode, Regime, TorqueCommand};
+use turbine_core::parameter_struct;
+use turbine_core::study::Method;
+use turbine_interfaces as msg;
+use turbine_ros::args::RosArgs;
+
+/// Topic names, relative to the node's namespace (remap them with `-r from:=to`).
+pub mod topics {
+    /// Wind samples (replay → controllers, plants).
+    pub const WIND: &str = "wind";
+    /// Generator state per control step (plant → controller, monitors).
+    pub const GENERATOR_STATE: &str = "generator_state";
+    /// Torque command per control step (controller → plant).
+    pub const TORQUE_COMMAND: &str = "torque_command";
+    /// Energy per sample (plant → accountant).
+    pub const SAMPLE_ENERGY: &str = "sample_energy";
+    /// Running energy (accountant → users).
+    pub const ENERGY: &str = "energy";
+    /// Flow control and completion (accountant → everyone).
+    pub const STUDY_PROGRESS: &str = "study_progress";
+    /// Simulated time.
+    pub const CLOCK: &str = "/clock";
+}
+
+/// Samples the replay may publish ahead of the slowest turbine's accountant (flow control; well
+/// below RustDDS's 64-sample reader cache).
+pub const MAX_WINDOW: i64 = 24;
+
+parameter_struct! {
+    /// Parameters every node of the study shares.
+    pub struct StudyParams {
+        /// Energy method: `steady-state` (the paper's, eqs. 16–19) or `dynamic` (closed loop).
+        method: String = "steady-state".to_string(),
+        /// Simulated time per wall-clock time: 0 runs in lockstep as fast as possible
+        /// (deterministic); N > 0 paces the run at N × real time (600: one 10-min sample per
+        /// second).
+        speedup: f64 = 0.0,
+    }
+}
+
+impl StudyParams {
+    /// The method, validated.
+    pub fn method(&self) -> Result<Method, turbine_core::params::ParamError> {
+        Method::parse(&self.method).ok_or_else(|| {
+            turbine_core::params::ParamError::invalid(
+                "method",
+                "must be `steady-state` or `dynamic`",
+                &self.method,
+            )
+        })
+    }
+
+    /// Validates every field.
+    pub fn validate(&self) -> Result<(), turbine_core::params::ParamError> {
+        self.method()?;
+        turbine_core::params::require_non_negative("speedup", self.speedup)
+    }
+
+    /// Whether the run is paced.
+    pub fn paced(&self) -> bool {
+        self.speedup > 0.0
+    }
+}
+
+/// Wind samples: RELIABLE, TRANSIENT_LOCAL and a history twice the largest window, so that a
+/// node that joins late still receives every sample not yet accounted.
+pub fn wind_qos() -> ros2_client::QosProfile {
+    turbine_ros::node::data_qos(2 * MAX_WINDOW as usize)
+        .durability(ros2_client::qos::Durability::TransientLocal)
+}
+
+/// Per-step state and command: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 2·window (in steady-state
+/// a window of samples is in flight; in the dynamic loop one step).
+pub fn step_qos() -> ros2_client::QosProfile {
+    wind_qos()
+}
+
+/// Energy per sample: as the wind samples, so none is lost to a late accountant.
+pub fn energy_qos() -> ros2_client::QosProfile {
+    wind_qos()
+}
+
+/// Regime code in messages.
+pub fn regime_code(r: Regime) -> u8 {
+    msg::regime_code(r.index())
+}
+
+/// Regime of a message code.
+pub fn regime_of(code: u8) -> Option<Regime> {
+    (code as usize).checked_sub(1).and_then(Regime::from_index)
+}
+
+/// A core command as a message.
+pub fn command_msg(
+    cmd: &TorqueCommand,
+    sequence: u64,
+    step: u32,
+    stamp: f64,
+) -> msg::TorqueCommand {
+    let (pitch_mode, hold_speed) = match cmd.pitch {
+        PitchMode::Optimal => (msg::TorqueCommand::PITCH_OPTIMAL, 0.0),
+        PitchMode::LimitRatedSpeed => (msg::TorqueCommand::PITCH_LIMIT_RATED_SPEED, 0.0),
+        PitchMode::Hold(w) => (msg::TorqueCommand::PITCH_HOLD, w),
+    };
+    msg::TorqueCommand {
+        header: msg::Header::at(stamp),
+        sequence,
+        step,
+        regime: regime_code(cmd.regime),
+        torque_ref: cmd.torque_ref,
+        pitch_mode,
+        hold_speed,
+    }
+}
+
+/// A message as a core command; `None` for unknown codes.
+pub fn command_of(m: &msg::TorqueCommand) -> Option<TorqueCommand> {
+    let pitch = match m.pitch_mode {
+        msg::TorqueCommand::PITCH_OPTIMAL => PitchMode::Optimal,
+        msg::TorqueCommand::PITCH_LIMIT_RATED_SPEED => PitchMode::LimitRatedSpeed,
+        msg::TorqueCommand::PITCH_HOLD => PitchMode::Hold(m.hold_speed),
+        _ => return None,
+    };
+    Some(TorqueCommand {
+        regime: regime_of(m.regime)?,
+        torque_ref: m.torque_ref,
+        pitch,
+    })
+}
+
+/// Runs a node's async body on a tokio runtime; an error is printed with its causes and gives
+/// exit code 1.
+pub fn run_node<F, Fut>(body: F) -> ExitCode
+where
+    F: FnOnce(RosArgs) -> Fut,
+    Fut: Future<Output = anyhow::Result<()>>,
+{
+    let args = match RosArgs::parse(std::env::args().skip(1)) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+    {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = runtime.block_on(async move {
+        tokio::select! {
+            r = body(args) => r,
+            _ = tokio::signal::ctrl_c() => Err(anyhow::anyhow!("interrupted")),
+        }
+    });
+    // RustDDS threads are left to the process exit.
+    runtime.shutdown_background();
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Reads the wind series a node is told to use (`""` = the bundled La Haute Borne 2014 year).
+pub fn read_wind(
+    file: &str,
+    time_column: &str,
+    speed_column: &str,
+    invalid_as_missing: bool,
+) -> Result<turbine_core::Series, turbine_core::wind::SeriesError> {
+    let mut options = turbine_core::ReadOptions::wind();
+    options.time_column = (!time_column.is_empty()).then(|| time_column.to_string());
+    options.value_column = (!speed_column.is_empty()).then(|| speed_column.to_string());
+    options.invalid_as_missing = invalid_as_missing;
+    if file.is_empty() {
+        turbine_core::Series::parse(
+            turbine_core::data::DEFAULT_WIND,
+            turbine_core::data::DEFAULT_WIND_NAME,
+            &options,
+        )
+    } else {
+        turbine_core::Series::read(std::path::Path::new(file), &options)
+    }
+}
+
+parameter_struct! {
+    /// Which wind series: the replay publishes it, the accountant describes it in the report.
+    pub struct WindParams {
+        /// Wind file (delimited text with a header); empty for the bundled La Haute Borne 2014
+        /// year.
+        wind_file: String = String::new(),
+        /// Time column; empty to detect.
+        time_column: String = String::new(),
+        /// Wind-speed column; empty to detect.
+        speed_column: String = String::new(),
+        /// Count invalid values as missing instead of failing.
+        invalid_as_missing: bool = false,
+        /// Replay only the first N rows (0: all), e.g. a month (4 464 rows) for a quick run.
+        max_samples: i64 = 0,
+    }
+}
+
+impl WindParams {
+    /// Reads the series, cut to `max_samples`.
+    pub fn read(&self) -> anyhow::Result<turbine_core::Series> {
+        if self.max_samples < 0 {
+            anyhow::bail!(
+                "parameter `max_samples` must be >= 0, got {}",
+                self.max_samples
+            );
+        }
+        let mut s = read_wind(
+            &self.wind_file,
+            &self.time_column,
+            &self.speed_column,
+            self.invalid_as_missing,
+        )?;
+        if self.max_samples > 0 && (self.max_samples as usize) < s.samples.len() {
+            s = s.truncated(self.max_samples as usize);
+        }
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn commands_round_trip() {
+        for pitch in [
+            PitchMode::Optimal,
+            PitchMode::LimitRatedSpeed,
+            PitchMode::Hold(0.69),
+        ] {
+            for regime in Regime::ALL {
+                let cmd = TorqueCommand {
+                    regime,
+                    torque_ref: -123_456.789,
+                    pitch,
+                };
+                let m = command_msg(&cmd, 7, 3, 1.5);
+                assert_eq!(command_of(&m), Some(cmd));
+                assert_eq!((m.sequence, m.step), (7, 3));
+            }
+        }
+        let mut m = command_msg(
+            &TorqueCommand {
+                regime: Regime::II,
+                torque_ref: 0.0,
+                pitch: PitchMode::Optimal,
+            },
+            0,
+            0,
+            0.0,
+        );
+        m.pitch_mode = 9;
+        assert_eq!(command_of(&m), None);
+        assert_eq!(regime_of(0), None);
+        assert_eq!(regime_of(3), Some(Regime::III));
+    }
+
+    #[test]
+    fn study_params_validate() {
+        let mut p = StudyParams::default();
+        assert!(p.validate().is_ok());
+        p.method = "fast".into();
+        assert!(p.validate().unwrap_err().to_string().contains("`method`"));
+        p.method = "dynamic".into();
+        p.speedup = -1.0;
+        assert!(p.validate().unwrap_err().to_string().contains("`speedup`"));
+    }
+}

@@ -1,0 +1,21 @@
+//! ROS 2 conventions that ros2-client does not provide, implemented once for all nodes:
+//!
+//! - [`args`]: `--ros-args` (`-r`, `-p`, `--params-file`, `__node`, `__ns`, log flags);
+//! - [`names`]: name expansion and remapping;
+//! - [`launch`]: ROS 2 YAML launch files, read without ROS;
+//! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
+//!   typed publishers and subscriptions.
+//!
+//! The ROS distribution is chosen at build time: feature `jazzy` (default; Iron and later) or
+//! `humble` (Humble and earlier), which sets the Gid size that `ros2 node list` expects in
+//! `ros_discovery_info`.
+
+pub mod args;
+pub mod launch;
+pub mod names;
+pub mod node;
+
+#[cfg(all(feature = "humble", feature = "jazzy"))]
+compile_error!(
+    "choose one ROS distribution: build with `--no-default-features --features humble` for Humble"
+);

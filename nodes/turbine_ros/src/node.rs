@@ -1,0 +1,344 @@
+//! The DDS side shared by every node: a ros2-client node set up the way `ros2 launch` expects
+//! (names, namespace, remaps, parameters from files and `-p`, `ROS_DOMAIN_ID`, declared
+//! parameters for `ros2 param`, `/rosout`), typed publishers and subscriptions for
+//! [`RosMessage`] types, and `/clock` as `rosgraph_msgs/msg/Clock`.
+
+use std::time::Duration;
+
+use ros2_client::dds::{Context, ContextOptions, Node, Publisher, RosoutRaw, Subscription};
+use ros2_client::log::LogLevel;
+use ros2_client::parameters::ParameterValue as RosParamValue;
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+use thiserror::Error;
+
+use turbine_core::params::{ParamError, ParamValue, Parameters};
+use turbine_core::params_file::{ApplyError, ParamFileError, ParamsFile};
+use turbine_interfaces::RosMessage;
+
+use crate::args::{ArgsError, RosArgs};
+use crate::names::NodeIdentity;
+
+pub use ros2_client::qos;
+
+/// Errors starting a node.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    /// Bad command line.
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    /// A parameters file could not be read.
+    #[error(transparent)]
+    ParamsFile(#[from] ParamFileError),
+    /// A parameters file sets a bad value or an unknown name.
+    #[error(transparent)]
+    Apply(#[from] ApplyError),
+    /// A `-p` parameter is wrong.
+    #[error("-p {name}: {source}")]
+    Param {
+        /// Parameter.
+        name: String,
+        /// Why.
+        #[source]
+        source: ParamError,
+    },
+    /// `ROS_DOMAIN_ID` is not a domain.
+    #[error("ROS_DOMAIN_ID=`{0}`: must be an integer from 0 to 232")]
+    Domain(String),
+    /// DDS refused.
+    #[error("DDS: {0}")]
+    Dds(String),
+}
+
+/// The standard parameters every ROS 2 node has.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StandardParams {
+    /// `use_sim_time`: ROS time follows `/clock`.
+    pub use_sim_time: bool,
+}
+
+impl Parameters for StandardParams {
+    fn descriptors(&self) -> Vec<turbine_core::params::ParamDescriptor> {
+        vec![turbine_core::params::ParamDescriptor {
+            name: "use_sim_time",
+            description: "Use /clock (rosgraph_msgs/msg/Clock) as ROS time.",
+            value: ParamValue::Bool(self.use_sim_time),
+        }]
+    }
+    fn set(&mut self, name: &str, value: &ParamValue) -> Result<bool, ParamError> {
+        if name == "use_sim_time" {
+            self.use_sim_time = turbine_core::params::convert(name, value)?;
+            Ok(true)
+        } else {
+            Ok(false)
+        }
+    }
+}
+
+/// Reads `ROS_DOMAIN_ID` (0 when unset), as rcl does.
+pub fn domain_id_from_env() -> Result<u16, NodeError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => match s.trim().parse::<u16>() {
+            Ok(d) if d <= 232 => Ok(d),
+            _ => Err(NodeError::Domain(s)),
+        },
+    }
+}
+
+/// Applies parameters files and `-p` rules to the parameter sets, in the order rcl does
+/// (files in order, then `-p`); a name no set knows is an error naming it.
+pub fn apply_parameters(
+    args: &RosArgs,
+    identity: &NodeIdentity,
+    sets: &mut [&mut dyn Parameters],
+) -> Result<(), NodeError> {
+    let fq = identity.fully_qualified();
+    let known: Vec<&'static str> = sets.iter().flat_map(|s| s.names()).collect();
+    let set_one = |sets: &mut [&mut dyn Parameters], name: &str, value: &ParamValue| {
+        for s in sets.iter_mut() {
+            if s.set(name, value)? {
+                return Ok(());
+            }
+        }
+        Err(ParamError::Unknown {
+            name: name.to_string(),
+            known: known.join(", "),
+        })
+    };
+    for file in &args.params_files {
+        let f = ParamsFile::read(file)?;
+        for (name, value) in f.params_for(&fq) {
+            set_one(sets, &name, &value).map_err(|source| ApplyError {
+                path: f.path.clone(),
+                source,
+            })?;
+        }
+    }
+    for p in args.params_for(&identity.name) {
+        set_one(sets, &p.name, &p.value).map_err(|source| NodeError::Param {
+            name: p.name.clone(),
+            source,
+        })?;
+    }
+    Ok(())
+}
+
+fn to_ros_value(v: &ParamValue) -> RosParamValue {
+    match v {
+        ParamValue::Bool(b) => RosParamValue::Boolean(*b),
+        ParamValue::Integer(i) => RosParamValue::Integer(*i),
+        ParamValue::Double(d) => RosParamValue::Double(*d),
+        ParamValue::String(s) => RosParamValue::String(s.clone()),
+        ParamValue::BoolArray(v) => RosParamValue::BooleanArray(v.clone()),
+        ParamValue::IntegerArray(v) => RosParamValue::IntegerArray(v.clone()),
+        ParamValue::DoubleArray(v) => RosParamValue::DoubleArray(v.clone()),
+        ParamValue::StringArray(v) => RosParamValue::StringArray(v.clone()),
+    }
+}
+
+/// QoS for data topics: RELIABLE, VOLATILE, KEEP_LAST `depth` (the recommendation of
+/// ros2-conventions.md §1.8; echo and record adapt to it).
+pub fn data_qos(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(qos::WhenFull::DEFAULT)
+        .durability(qos::Durability::Volatile)
+        .history(qos::History::KeepLast { depth })
+}
+
+/// QoS for latched status topics: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1.
+pub fn latched_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(qos::WhenFull::DEFAULT)
+        .durability(qos::Durability::TransientLocal)
+        .history(qos::History::KeepLast { depth: 1 })
+}
+
+/// A running ROS 2 node.
+pub struct RosNode {
+    node: Node,
+    identity: NodeIdentity,
+    args: RosArgs,
+    quiet_stdout: bool,
+    _context: Context,
+}
+
+impl RosNode {
+    /// Parses the parameters for `sets` from the command line, creates the DDS participant on
+    /// `ROS_DOMAIN_ID` and the node with every parameter declared, and spawns its spinner on the
+    /// current tokio runtime.
+    pub fn start(
+        default_name: &str,
+        args: RosArgs,
+        sets: &mut [&mut dyn Parameters],
+    ) -> Result<RosNode, NodeError> {
+        let identity = NodeIdentity::new(
+            args.namespace.as_deref().unwrap_or("/"),
+            args.node_name.as_deref().unwrap_or(default_name),
+        )?;
+        let mut standard = StandardParams {
+            use_sim_time: false,
+        };
+        {
+            let mut all: Vec<&mut dyn Parameters> = Vec::with_capacity(sets.len() + 1);
+            all.push(&mut standard);
+            for s in sets.iter_mut() {
+                all.push(&mut **s);
+            }
+            apply_parameters(&args, &identity, &mut all)?;
+        }
+        let domain = domain_id_from_env()?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+        let mut declared: Vec<(String, RosParamValue)> = vec![(
+            "use_sim_time".to_string(),
+            RosParamValue::Boolean(standard.use_sim_time),
+        )];
+        for s in sets.iter() {
+            for d in s.descriptors() {
+                declared.push((d.name.to_string(), to_ros_value(&d.value)));
+            }
+        }
+        let mut options = NodeOptions::new().enable_rosout(!args.rosout_disabled);
+        for (name, value) in &declared {
+            options = options.declare_parameter(name, value.clone());
+        }
+        // Parameters are read once at start-up (validated as a whole there); refuse changes
+        // rather than accept values the running node would ignore.
+        options = options.parameter_validator(Box::new(move |name, value| {
+            if declared.iter().any(|(n, v)| n == name && v == value) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "parameter `{name}` is read at start-up; restart the node to change it"
+                ))
+            }
+        }));
+        let name = NodeName::new(&identity.namespace, &identity.name)
+            .map_err(|e| NodeError::Dds(format!("node name: {e:?}")))?;
+        let mut node = context
+            .new_node(name, options)
+            .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+        tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                eprintln!("node spinner stopped: {e:?}");
+            }
+        });
+        Ok(RosNode {
+            node,
+            identity,
+            quiet_stdout: args.stdout_disabled,
+            args,
+            _context: context,
+        })
+    }
+
+    /// The node's name and namespace.
+    pub fn identity(&self) -> &NodeIdentity {
+        &self.identity
+    }
+
+    /// The parsed arguments (application arguments included).
+    pub fn args(&self) -> &RosArgs {
+        &self.args
+    }
+
+    /// The underlying ros2-client node.
+    pub fn inner(&mut self) -> &mut Node {
+        &mut self.node
+    }
+
+    /// Resolves a topic name (relative to the namespace, remapped).
+    pub fn resolve(&self, topic: &str) -> String {
+        self.identity.resolve(topic, &self.args.remaps)
+    }
+
+    fn topic<M: RosMessage>(
+        &self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
+        let resolved = self.resolve(topic);
+        let name = Name::parse(&resolved)
+            .map_err(|e| NodeError::Dds(format!("topic `{resolved}`: {e:?}")))?;
+        self.node
+            .create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+            .map_err(|e| NodeError::Dds(format!("topic `{resolved}`: {e:?}")))
+    }
+
+    /// A publisher on `topic` (resolved and remapped).
+    pub fn publisher<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<Publisher<M>, NodeError> {
+        let t = self.topic::<M>(topic, qos)?;
+        self.node
+            .create_publisher(&t, Some(qos.clone()))
+            .map_err(|e| NodeError::Dds(format!("publisher `{topic}`: {e:?}")))
+    }
+
+    /// A subscription on `topic` (resolved and remapped).
+    pub fn subscription<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<Subscription<M>, NodeError> {
+        let t = self.topic::<M>(topic, qos)?;
+        self.node
+            .create_subscription(&t, Some(qos.clone()))
+            .map_err(|e| NodeError::Dds(format!("subscription `{topic}`: {e:?}")))
+    }
+
+    /// Logs to `/rosout` (logger `ns.name`) and to stderr.
+    pub fn log(&self, level: LogLevel, message: &str) {
+        let logger = self
+            .identity
+            .fully_qualified()
+            .trim_start_matches('/')
+            .replace('/', ".");
+        let now = self.node.time_now();
+        self.node
+            .rosout_raw(now.into(), level, &logger, message, file!(), "", line!());
+        if !self.quiet_stdout {
+            let tag = match level {
+                LogLevel::Fatal => "FATAL",
+                LogLevel::Error => "ERROR",
+                LogLevel::Warn => "WARN",
+                LogLevel::Info => "INFO",
+                LogLevel::Debug => "DEBUG",
+            };
+            eprintln!("[{tag}] [{logger}]: {message}");
+        }
+    }
+
+    /// Logs at INFO.
+    pub fn info(&self, message: &str) {
+        self.log(LogLevel::Info, message);
+    }
+
+    /// Logs at ERROR.
+    pub fn error(&self, message: &str) {
+        self.log(LogLevel::Error, message);
+    }
+}
+
+/// Waits until `publisher` has `count` matched subscriptions, bounded by `timeout`.
+pub async fn wait_for_subscribers<M: serde::Serialize>(
+    node: &RosNode,
+    publisher: &Publisher<M>,
+    count: usize,
+    timeout: Duration,
+) -> bool {
+    let deadline = tokio::time::Instant::now() + timeout;
+    while publisher.get_subscription_count(&node.node) < count {
+        if tokio::time::Instant::now() >= deadline {
+            return false;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    true
+}
