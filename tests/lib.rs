@@ -24,7 +24,15 @@ pub fn bin_dir() -> &'static Path {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let status = Command::new(cargo)
             .current_dir(workspace_root())
-            .args(["build", "--quiet", "-p", "turbine", "--bins"])
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "turbine",
+                "-p",
+                "turbine_nodes",
+                "--bins",
+            ])
             .status()
             .expect("cargo runs");
         assert!(status.success(), "building the binaries failed");
@@ -64,6 +72,73 @@ pub fn assert_fails_with(o: &Output, expected: &str) {
     assert_eq!(o.status.code(), Some(1), "exit code; stderr: {err}");
     assert!(!err.contains("panicked"), "panic: {err}");
     assert!(err.contains(expected), "expected `{expected}` in: {err}");
+}
+
+/// A child process that is killed when dropped (a failed test leaves nothing running).
+pub struct KillOnDrop(pub std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Waits for a child with a timeout; `None` if it did not exit in time.
+pub fn wait_timeout(
+    child: &mut std::process::Child,
+    timeout: std::time::Duration,
+) -> Option<std::process::ExitStatus> {
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            return Some(s);
+        }
+        if std::time::Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The first `rows` data rows of a bundled data file, written to `dir`.
+pub fn head_of(name: &str, rows: usize, dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(data_file(name)).expect("bundled data");
+    let out: Vec<&str> = text.lines().take(rows + 1).collect();
+    let p = dir.join(format!("head_{rows}_{name}"));
+    std::fs::write(&p, out.join("\n") + "\n").expect("write");
+    p
+}
+
+/// Asserts that two reports' `results` agree to `tol` relative in every number.
+pub fn assert_results_match(a: &serde_json::Value, b: &serde_json::Value, tol: f64) {
+    fn walk(a: &serde_json::Value, b: &serde_json::Value, path: &str, tol: f64) {
+        use serde_json::Value::*;
+        match (a, b) {
+            (Number(x), Number(y)) => {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                let scale = x.abs().max(y.abs()).max(1e-300);
+                assert!(
+                    (x - y).abs() <= tol * scale || (x - y).abs() < 1e-9,
+                    "{path}: {x} vs {y}"
+                );
+            }
+            (Object(m), Object(n)) => {
+                assert_eq!(m.len(), n.len(), "{path}: keys differ");
+                for (k, v) in m {
+                    walk(v, &n[k], &format!("{path}.{k}"), tol);
+                }
+            }
+            (Array(m), Array(n)) => {
+                assert_eq!(m.len(), n.len(), "{path}: lengths differ");
+                for (i, (v, w)) in m.iter().zip(n).enumerate() {
+                    walk(v, w, &format!("{path}[{i}]"), tol);
+                }
+            }
+            _ => assert_eq!(a, b, "{path}"),
+        }
+    }
+    walk(&a["results"], &b["results"], "results", tol);
 }
 
 /// Relative difference.

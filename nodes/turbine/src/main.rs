@@ -3,6 +3,8 @@
 //! A thin command line over `turbine_core`: it parses flags, loads files, calls the core and
 //! prints.
 
+mod launch_cmd;
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -34,6 +36,20 @@ enum Command {
     Study(Box<StudyArgs>),
     /// Print every model parameter with its default and description, as a ROS 2 parameters file.
     Params,
+    /// Run a ROS 2 YAML launch file without ROS: each node its own process.
+    Launch(LaunchArgs),
+}
+
+#[derive(Args)]
+struct LaunchArgs {
+    /// The launch file (e.g. launch_configs/paper_study.launch.yaml).
+    file: PathBuf,
+    /// Launch arguments, `name:=value` (e.g. `gamma:=0.9 method:=dynamic report:=out.json`).
+    #[arg(value_name = "NAME:=VALUE")]
+    args: Vec<String>,
+    /// Print the processes and their command lines instead of starting them.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -108,6 +124,7 @@ fn main() -> ExitCode {
             print!("{}", params_yaml(&TurbineParams::default()));
             Ok(())
         }
+        Command::Launch(a) => launch_cmd::run(&a.file, &a.args, a.dry_run),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

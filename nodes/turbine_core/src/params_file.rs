@@ -273,8 +273,9 @@ fn flatten_params(
     }
 }
 
-/// Converts a YAML scalar or homogeneous list into a parameter value.
-fn yaml_to_value(value: &Yaml) -> Result<ParamValue, String> {
+/// Converts a YAML scalar or homogeneous list into a parameter value (the message says what is
+/// wrong, without the parameter's name).
+pub fn yaml_to_value(value: &Yaml) -> Result<ParamValue, String> {
     Ok(match value {
         Yaml::Boolean(b) => ParamValue::Bool(*b),
         Yaml::Integer(i) => ParamValue::Integer(*i),

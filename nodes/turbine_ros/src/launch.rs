@@ -611,6 +611,17 @@ fn param_entry(
             turbine_core::params_file::parse_value_text(&full, &text)
                 .unwrap_or(ParamValue::String(text))
         }
+        Yaml::Array(items) => {
+            let items = items
+                .iter()
+                .map(|y| match y {
+                    Yaml::String(s) => ctx.subst(s).map(Yaml::String),
+                    other => Ok(other.clone()),
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            turbine_core::params_file::yaml_to_value(&Yaml::Array(items))
+                .map_err(|e| ctx.err(format!("param `{full}`: {e}")))?
+        }
         other => {
             let text = text_of(other)
                 .ok_or_else(|| ctx.err(format!("param `{full}`: unsupported value")))?;
@@ -662,6 +673,7 @@ launch:
     param:
     - {name: gamma, value: "$(var gamma)"}
     - {name: gains, param: [{name: kp, value: 2}]}
+    - {name: turbines, value: ["/a", "$(var gamma)"]}
     - {from: "$(dirname)/params.yaml"}
     remap:
     - {from: wind, to: /wind}
@@ -684,6 +696,10 @@ launch:
             vec![
                 ("gamma".into(), ParamValue::Double(0.8)),
                 ("gains.kp".into(), ParamValue::Integer(2)),
+                (
+                    "turbines".into(),
+                    ParamValue::StringArray(vec!["/a".into(), "0.8".into()])
+                ),
             ]
         );
         let dir = std::fs::canonicalize(d.path()).unwrap();

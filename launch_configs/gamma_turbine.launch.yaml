@@ -1,0 +1,32 @@
+# The two nodes of one turbine of a fleet (controller and plant), for paper_study.launch.yaml:
+# include it inside a namespace; the wind and the study progress come from the root namespace.
+launch:
+- arg: {name: gamma}
+- arg: {name: method, default: "steady-state"}
+- arg: {name: speedup, default: "0"}
+- arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- node:
+    pkg: turbine_nodes
+    exec: regime_controller
+    name: regime_controller
+    output: screen
+    param:
+    - {from: "$(var params_file)"}
+    - {name: method, value: "$(var method)"}
+    - {name: speedup, value: "$(var speedup)"}
+    remap:
+    - {from: wind, to: /wind}
+    - {from: study_progress, to: /study_progress}
+- node:
+    pkg: turbine_nodes
+    exec: generator_plant
+    name: generator_plant
+    output: screen
+    param:
+    - {from: "$(var params_file)"}
+    - {name: gamma, value: "$(var gamma)"}
+    - {name: method, value: "$(var method)"}
+    - {name: speedup, value: "$(var speedup)"}
+    remap:
+    - {from: wind, to: /wind}
+    - {from: study_progress, to: /study_progress}

@@ -1,0 +1,60 @@
+# The paper's study over DDS: gamma in {1.0, 0.9, 0.8, 0.7} side by side, one wind replay and one
+# energy accountant serving all four turbines (10 processes: mind the participant limit of about
+# 12 per host over loopback), losses against the gamma = 1 turbine.
+#   ros2 launch launch_configs/paper_study.launch.yaml report:=study.json
+#   turbine launch launch_configs/paper_study.launch.yaml method:=dynamic report:=study.json
+launch:
+- arg: {name: wind, default: "", description: "wind CSV; empty: the bundled La Haute Borne 2014 year"}
+- arg: {name: method, default: "steady-state", description: "steady-state | dynamic"}
+- arg: {name: report, default: "", description: "JSON report path; empty: none"}
+- arg: {name: speedup, default: "0", description: "0: lockstep (deterministic); N > 0: paced at N x real time"}
+- arg: {name: max_samples, default: "0", description: "replay only the first N rows (0: all)"}
+- arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- node:
+    pkg: turbine_nodes
+    exec: wind_replay
+    name: wind_replay
+    output: screen
+    param:
+    - {from: "$(var params_file)"}
+    - {name: wind_file, value: "$(var wind)"}
+    - {name: method, value: "$(var method)"}
+    - {name: speedup, value: "$(var speedup)"}
+    - {name: max_samples, value: "$(var max_samples)"}
+- node:
+    pkg: turbine_nodes
+    exec: energy_accountant
+    name: energy_accountant
+    output: screen
+    param:
+    - {from: "$(var params_file)"}
+    - {name: turbines, value: ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"]}
+    - {name: wind_file, value: "$(var wind)"}
+    - {name: method, value: "$(var method)"}
+    - {name: speedup, value: "$(var speedup)"}
+    - {name: max_samples, value: "$(var max_samples)"}
+    - {name: report, value: "$(var report)"}
+- group:
+    children:
+    - push-ros-namespace: {namespace: gamma_1_0}
+    - include:
+        file: "$(dirname)/gamma_turbine.launch.yaml"
+        arg: [{name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+- group:
+    children:
+    - push-ros-namespace: {namespace: gamma_0_9}
+    - include:
+        file: "$(dirname)/gamma_turbine.launch.yaml"
+        arg: [{name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+- group:
+    children:
+    - push-ros-namespace: {namespace: gamma_0_8}
+    - include:
+        file: "$(dirname)/gamma_turbine.launch.yaml"
+        arg: [{name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+- group:
+    children:
+    - push-ros-namespace: {namespace: gamma_0_7}
+    - include:
+        file: "$(dirname)/gamma_turbine.launch.yaml"
+        arg: [{name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]

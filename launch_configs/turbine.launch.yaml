@@ -1,0 +1,59 @@
+# One turbine in namespace `namespace`: wind replay, regime controller, generator plant with the
+# torque deviation factor `gamma`, and the energy accountant.
+#   ros2 launch launch_configs/turbine.launch.yaml gamma:=0.9
+#   turbine launch launch_configs/turbine.launch.yaml gamma:=0.9 method:=dynamic report:=out.json
+# Losses are reported against gamma = 1 computed by the in-process core (the graph has one turbine).
+launch:
+- arg: {name: gamma, default: "1.0", description: "torque deviation factor: m_M = gamma * m_M,ref"}
+- arg: {name: wind, default: "", description: "wind CSV; empty: the bundled La Haute Borne 2014 year"}
+- arg: {name: method, default: "steady-state", description: "steady-state | dynamic"}
+- arg: {name: report, default: "", description: "JSON report path; empty: none"}
+- arg: {name: speedup, default: "0", description: "0: lockstep (deterministic); N > 0: paced at N x real time"}
+- arg: {name: max_samples, default: "0", description: "replay only the first N rows (0: all)"}
+- arg: {name: namespace, default: "turbine"}
+- arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- group:
+    children:
+    - push-ros-namespace: {namespace: "$(var namespace)"}
+    - node:
+        pkg: turbine_nodes
+        exec: wind_replay
+        name: wind_replay
+        output: screen
+        param:
+        - {from: "$(var params_file)"}
+        - {name: wind_file, value: "$(var wind)"}
+        - {name: method, value: "$(var method)"}
+        - {name: speedup, value: "$(var speedup)"}
+        - {name: max_samples, value: "$(var max_samples)"}
+    - node:
+        pkg: turbine_nodes
+        exec: regime_controller
+        name: regime_controller
+        output: screen
+        param:
+        - {from: "$(var params_file)"}
+        - {name: method, value: "$(var method)"}
+        - {name: speedup, value: "$(var speedup)"}
+    - node:
+        pkg: turbine_nodes
+        exec: generator_plant
+        name: generator_plant
+        output: screen
+        param:
+        - {from: "$(var params_file)"}
+        - {name: gamma, value: "$(var gamma)"}
+        - {name: method, value: "$(var method)"}
+        - {name: speedup, value: "$(var speedup)"}
+    - node:
+        pkg: turbine_nodes
+        exec: energy_accountant
+        name: energy_accountant
+        output: screen
+        param:
+        - {from: "$(var params_file)"}
+        - {name: wind_file, value: "$(var wind)"}
+        - {name: method, value: "$(var method)"}
+        - {name: speedup, value: "$(var speedup)"}
+        - {name: max_samples, value: "$(var max_samples)"}
+        - {name: report, value: "$(var report)"}

@@ -1,0 +1,273 @@
+//! The node set over DDS, started by `turbine launch`: reports equal the in-process study,
+//! every sample is accounted once, a dying node stops the run.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use turbine_tests::{
+    KillOnDrop, assert_results_match, bin_dir, command, head_of, stderr, stdout, wait_timeout,
+    workspace_root,
+};
+
+const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
+/// January 2014: 31 days of 10-min rows.
+const MONTH: usize = 4464;
+
+fn launch_file(name: &str) -> String {
+    workspace_root()
+        .join("launch_configs")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// Runs `turbine launch FILE args…` on its own domain; returns the report.
+fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let mut cmd = command("turbine");
+    cmd.arg("launch")
+        .arg(launch_file(file))
+        .args(args)
+        .arg(format!("report:={}", report.display()))
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let child = cmd.spawn().unwrap();
+    let mut guard = KillOnDrop(child);
+    let status = wait_timeout(&mut guard.0, timeout);
+    let mut out = String::new();
+    let mut err = String::new();
+    use std::io::Read;
+    if let Some(mut o) = guard.0.stdout.take() {
+        let _ = o.read_to_string(&mut out);
+    }
+    if let Some(mut e) = guard.0.stderr.take() {
+        let _ = e.read_to_string(&mut err);
+    }
+    let status =
+        status.unwrap_or_else(|| panic!("{file} did not finish in {timeout:?}\n{out}\n{err}"));
+    assert!(status.success(), "{file} failed: {status}\n{out}\n{err}");
+    assert!(out.contains("Table II"), "{out}");
+    serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap()
+}
+
+fn in_process(rows: usize, extra: &[&str]) -> Value {
+    let dir = tempfile::tempdir().unwrap();
+    let wind = head_of(WIND, rows, dir.path());
+    let mut args = vec![
+        "study",
+        "--wind",
+        wind.to_str().unwrap(),
+        "--json",
+        "-",
+        "-q",
+    ];
+    args.extend_from_slice(extra);
+    let o = turbine_tests::turbine(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).unwrap()
+}
+
+fn check_execution(r: &Value, turbines: usize, reference: &str) {
+    let x = &r["execution"];
+    assert_eq!(x["transport"], "dds");
+    assert_eq!(x["mode"], "lockstep");
+    assert_eq!(x["turbines"].as_array().unwrap().len(), turbines);
+    assert_eq!(x["reference"], reference);
+}
+
+#[test]
+fn paper_study_over_dds_equals_in_process_steady_state() {
+    let r = launch(
+        "paper_study.launch.yaml",
+        71,
+        &[format!("max_samples:={MONTH}")],
+        Duration::from_secs(120),
+    );
+    check_execution(&r, 4, "graph");
+    assert_eq!(r["wind"]["samples"], MONTH as u64);
+    assert_results_match(&r, &in_process(MONTH, &[]), 1e-9);
+}
+
+#[test]
+fn one_turbine_over_dds_equals_in_process_dynamic() {
+    let r = launch(
+        "turbine.launch.yaml",
+        72,
+        &[
+            format!("max_samples:={MONTH}"),
+            "gamma:=0.9".into(),
+            "method:=dynamic".into(),
+        ],
+        Duration::from_secs(300),
+    );
+    check_execution(&r, 1, "in-process");
+    let ip = in_process(MONTH, &["--gamma", "0.9", "--method", "dynamic"]);
+    assert_results_match(&r, &ip, 1e-9);
+    // Same loop, same counters: every control step went over DDS.
+    assert_eq!(
+        r["dynamic_vs_steady_state"][0]["stats"],
+        ip["dynamic_vs_steady_state"][0]["stats"]
+    );
+}
+
+#[test]
+fn one_turbine_over_dds_equals_in_process_steady_state() {
+    let r = launch(
+        "turbine.launch.yaml",
+        73,
+        &[format!("max_samples:={MONTH}"), "gamma:=0.7".into()],
+        Duration::from_secs(120),
+    );
+    assert_results_match(&r, &in_process(MONTH, &["--gamma", "0.7"]), 1e-9);
+}
+
+#[test]
+fn paper_study_over_dds_equals_in_process_dynamic_week() {
+    let week = 1008;
+    let r = launch(
+        "paper_study.launch.yaml",
+        74,
+        &[format!("max_samples:={week}"), "method:=dynamic".into()],
+        Duration::from_secs(300),
+    );
+    check_execution(&r, 4, "graph");
+    assert_results_match(&r, &in_process(week, &["--method", "dynamic"]), 1e-9);
+}
+
+#[test]
+fn a_killed_node_stops_the_launch_and_no_report_is_written() {
+    for victim in ["generator_plant", "energy_accountant", "regime_controller"] {
+        let dir = tempfile::tempdir().unwrap();
+        let report = dir.path().join("report.json");
+        let child = command("turbine")
+            .arg("launch")
+            .arg(launch_file("turbine.launch.yaml"))
+            .arg("method:=dynamic")
+            .arg(format!("report:={}", report.display()))
+            .env("ROS_DOMAIN_ID", "75")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut guard = KillOnDrop(child);
+        // The launcher prints every pid on stdout; the nodes log on stderr. Kill the victim once
+        // the loop runs.
+        let (tx, rx) = std::sync::mpsc::channel::<String>();
+        let out = guard.0.stdout.take().unwrap();
+        let err = guard.0.stderr.take().unwrap();
+        let tx2 = tx.clone();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx2.send(line);
+            }
+        });
+        let mut pid = None;
+        let mut seen = Vec::new();
+        let started = Instant::now();
+        let mut ready = 0;
+        while ready < 2 && started.elapsed() < Duration::from_secs(30) {
+            let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) else {
+                continue;
+            };
+            if let Some(rest) =
+                line.strip_prefix(&format!("[launch] started /turbine/{victim} (pid "))
+            {
+                pid = rest.split(')').next().map(str::to_string);
+            }
+            if line.contains("plant ready") || line.contains("accounting 1 turbine") {
+                ready += 1;
+            }
+            seen.push(line);
+        }
+        assert_eq!(ready, 2, "{victim}: the run did not start: {seen:#?}");
+        std::thread::sleep(Duration::from_millis(1000));
+        let pid = pid.expect("the launcher printed the pid");
+        let killed = Command::new("kill").args(["-9", &pid]).status().unwrap();
+        assert!(killed.success(), "{victim}: {seen:#?}");
+        let t0 = Instant::now();
+        let status = wait_timeout(&mut guard.0, Duration::from_secs(15)).expect("launch stopped");
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "{victim}: took {:?}",
+            t0.elapsed()
+        );
+        assert_eq!(status.code(), Some(1), "{victim}");
+        let err: Vec<String> = rx.try_iter().collect();
+        let err = err.join("\n");
+        assert!(
+            err.contains(&format!("process /turbine/{victim} died (signal SIGKILL)")),
+            "{victim}: {err}"
+        );
+        assert!(!report.exists(), "{victim}: a report was written");
+    }
+}
+
+#[test]
+fn bad_launch_arguments_and_node_parameters() {
+    let o = turbine_tests::turbine(&["launch", &launch_file("turbine.launch.yaml"), "gama:=0.9"]);
+    turbine_tests::assert_fails_with(&o, "unknown launch argument `gama`");
+    let o = turbine_tests::turbine(&["launch", &launch_file("turbine.launch.yaml"), "gamma"]);
+    turbine_tests::assert_fails_with(&o, "launch argument `gamma`: expected NAME:=VALUE");
+    // A node refusing its parameters stops the launch, which names it.
+    let o = command("turbine")
+        .args(["launch", &launch_file("turbine.launch.yaml"), "gamma:=-1"])
+        .env("ROS_DOMAIN_ID", "76")
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("parameter `gamma` must be finite and > 0, got -1"),
+        "{err}"
+    );
+    assert!(
+        err.contains("process /turbine/generator_plant died (exit code 1)"),
+        "{err}"
+    );
+    // Nodes alone: bad ROS arguments and parameters exit non-zero with the name.
+    for (args, expected) in [
+        (
+            vec!["--ros-args", "-p", "method:=fast"],
+            "parameter `method` must be `steady-state` or `dynamic`",
+        ),
+        (
+            vec!["--ros-args", "-p", "rotor_radius:=-3"],
+            "parameter `rotor_radius` must be finite and > 0",
+        ),
+        (
+            vec!["--ros-args", "-p", "no_such:=1"],
+            "unknown parameter `no_such`",
+        ),
+        (vec!["--ros-args", "--bogus"], "unknown argument `--bogus`"),
+        (vec!["--ros-args", "-r", "__node:=9x"], "node name `9x`"),
+    ] {
+        let o = Command::new(bin_dir().join("regime_controller"))
+            .args(&args)
+            .env("ROS_DOMAIN_ID", "77")
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let o = Command::new(bin_dir().join("wind_replay"))
+        .args(["--ros-args", "-p", "wind_file:=/nonexistent.csv"])
+        .env("ROS_DOMAIN_ID", "77")
+        .output()
+        .unwrap();
+    assert!(
+        stderr(&o).contains("/nonexistent.csv: cannot read"),
+        "{}",
+        stderr(&o)
+    );
+}
