@@ -271,3 +271,38 @@ fn bad_launch_arguments_and_node_parameters() {
         stderr(&o)
     );
 }
+
+#[test]
+fn paced_run_follows_the_wall_clock_and_reports_itself() {
+    // 24 samples of 600 s at 3000 × real time: 4.8 s of wall time.
+    let t0 = Instant::now();
+    let r = launch(
+        "turbine.launch.yaml",
+        78,
+        &[
+            "max_samples:=24".into(),
+            "speedup:=3000".into(),
+            "method:=dynamic".into(),
+        ],
+        Duration::from_secs(60),
+    );
+    let wall = t0.elapsed().as_secs_f64();
+    assert!(wall > 4.5, "paced run took only {wall} s");
+    let x = &r["execution"];
+    assert_eq!(x["mode"], "paced");
+    assert_eq!(x["speedup"], 3000.0);
+    assert_eq!(r["wind"]["samples"], 24);
+    // Real delays, and the simulated time the plant kept up with: close to the lockstep result
+    // scaled by that coverage.
+    let coverage = x["time_coverage"].as_f64().unwrap();
+    assert!(coverage > 0.3 && coverage <= 1.0, "{coverage}");
+    let lockstep = in_process(24, &["--gamma", "1", "--method", "dynamic"]);
+    let (e, e0) = (
+        r["results"][0]["energy_wh"].as_f64().unwrap(),
+        lockstep["results"][0]["energy_wh"].as_f64().unwrap(),
+    );
+    assert!(
+        (e / coverage - e0).abs() / e0 < 0.05,
+        "{e} / {coverage} vs {e0}"
+    );
+}

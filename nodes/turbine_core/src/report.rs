@@ -258,6 +258,15 @@ pub struct Execution {
     pub reference: String,
     /// Wall-clock duration of the run [s].
     pub wall_s: f64,
+    /// Paced dynamic runs: the fraction of the valid samples' simulated time the plant
+    /// integrated (a sample ends when the next one arrives; below 1 when the plant could not keep
+    /// up with the pace). 1 in lockstep.
+    #[serde(default = "one")]
+    pub time_coverage: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// The JSON report.

@@ -149,8 +149,9 @@ where
             return ExitCode::FAILURE;
         }
     };
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
+    // One thread: a node is a chain of short reactions to messages; cross-thread wake-ups would
+    // only add latency to each lockstep round trip.
+    let runtime = match tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
     {
@@ -168,6 +169,9 @@ where
     });
     // RustDDS threads are left to the process exit.
     runtime.shutdown_background();
+    if let Some(kib) = peak_memory_kib() {
+        eprintln!("peak memory (VmHWM): {:.1} MiB", kib as f64 / 1024.0);
+    }
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -175,6 +179,15 @@ where
             ExitCode::FAILURE
         }
     }
+}
+
+/// Peak resident memory of this process [KiB], from `/proc/self/status` (Linux).
+pub fn peak_memory_kib() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
 /// Reads the wind series a node is told to use (`""` = the bundled La Haute Borne 2014 year).

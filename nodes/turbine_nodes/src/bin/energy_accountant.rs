@@ -27,6 +27,9 @@ parameter_struct! {
         report: String = String::new(),
         /// Publish each turbine's running energy every this many samples.
         energy_every: i64 = 144,
+        /// Publish the flow-control progress every this many samples (keep it at most half the
+        /// replay's window, so the replay never waits for a whole window).
+        progress_every: i64 = 8,
     }
 }
 
@@ -65,6 +68,13 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
             settings.energy_every
         );
     }
+    if settings.progress_every < 1 {
+        bail!(
+            "parameter `progress_every` must be >= 1, got {}",
+            settings.progress_every
+        );
+    }
+    let progress_every = settings.progress_every as u64;
     let turbine = Turbine::new(params)?;
     let series = wind.read()?;
     let total = series.len() as u64;
@@ -168,15 +178,18 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
         }
         let now_done = books.iter().map(|b| b.ledger.samples()).min().unwrap_or(0);
         if now_done > done {
+            let crossed = now_done / progress_every > done / progress_every;
             done = now_done;
-            progress_pub
-                .publish(StudyProgress {
-                    header: se.header.clone(),
-                    samples_done: done,
-                    samples_total: total,
-                    complete: false,
-                })
-                .map_err(|e| anyhow!("publishing progress: {e:?}"))?;
+            if crossed || done == total {
+                progress_pub
+                    .publish(StudyProgress {
+                        header: se.header.clone(),
+                        samples_done: done,
+                        samples_total: total,
+                        complete: false,
+                    })
+                    .map_err(|e| anyhow!("publishing progress: {e:?}"))?;
+            }
         }
     }
 
@@ -212,6 +225,16 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
         turbines: books.iter().map(|b| b.name.clone()).collect(),
         reference: source.into(),
         wall_s: started.elapsed().as_secs_f64(),
+        time_coverage: if study.paced() && method == Method::Dynamic {
+            let integrated: f64 = books
+                .iter()
+                .map(|b| b.stats.control_steps as f64 * turbine.params().control_period)
+                .sum();
+            let nominal = books.len() as f64 * series.valid() as f64 * series.step_s;
+            (integrated / nominal).min(1.0)
+        } else {
+            1.0
+        },
     });
     if !settings.report.is_empty() {
         let text = serde_json::to_string_pretty(&report)? + "\n";

@@ -16,8 +16,9 @@ use turbine_ros::node::{RosNode, data_qos, latched_qos};
 parameter_struct! {
     /// Replay settings.
     pub struct ReplayParams {
-        /// Samples published ahead of the slowest turbine in lockstep (1 to 24).
-        window: i64 = 16,
+        /// Samples published ahead of the slowest turbine in lockstep (1 to 24; the accountant
+        /// reports progress every `progress_every` = 8 samples).
+        window: i64 = 24,
     }
 }
 
