@@ -12,6 +12,7 @@ launch:
     output: screen
     param:
     - {from: "$(var params_file)"}
+    - {name: use_sim_time, value: true}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}
     remap:
@@ -24,6 +25,7 @@ launch:
     output: screen
     param:
     - {from: "$(var params_file)"}
+    - {name: use_sim_time, value: true}
     - {name: gamma, value: "$(var gamma)"}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}

@@ -28,6 +28,7 @@ launch:
     output: screen
     param:
     - {from: "$(var params_file)"}
+    - {name: use_sim_time, value: true}
     - {name: turbines, value: ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"]}
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}

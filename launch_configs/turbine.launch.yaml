@@ -33,6 +33,7 @@ launch:
         output: screen
         param:
         - {from: "$(var params_file)"}
+        - {name: use_sim_time, value: true}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}
     - node:
@@ -42,6 +43,7 @@ launch:
         output: screen
         param:
         - {from: "$(var params_file)"}
+        - {name: use_sim_time, value: true}
         - {name: gamma, value: "$(var gamma)"}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}
@@ -52,6 +54,7 @@ launch:
         output: screen
         param:
         - {from: "$(var params_file)"}
+        - {name: use_sim_time, value: true}
         - {name: wind_file, value: "$(var wind)"}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}

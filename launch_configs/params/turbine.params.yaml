@@ -29,8 +29,6 @@
     pitch_max_deg: 45.0
     # Regime-III torque law: `constant-torque` (14) or `constant-power` (Remark III.2).
     regime3_law: "constant-torque"
-    # Torque deviation factor γ [1] of the generator: m_M = γ m_M,ref (1).
-    gamma: 1.0
     # Controller period T_s [s] (dynamic method); the reference is held in between.
     control_period: 1.0
     # RK4 sub-steps of the plant per control period (dynamic method). One is enough at T_s = 1 s: the drive train's time constant is 8 s or more (two change the year's energy by less than 10⁻⁶).

@@ -83,10 +83,7 @@ fn malformed_wind_files() {
 #[test]
 fn bad_parameters() {
     let cases: [(&[&str], &str); 9] = [
-        (
-            &["-p", "gamma:=-1"],
-            "parameter `gamma` must be finite and > 0, got -1",
-        ),
+        (&["--gamma=-1"], "--gamma: every γ must be finite and > 0"),
         (
             &["-p", "rotor_radius:=0"],
             "parameter `rotor_radius` must be finite and > 0, got 0",
@@ -154,8 +151,8 @@ fn bad_parameter_files() {
         ("top.yaml", "- 1\n", "top.yaml: the top level must be a map"),
         (
             "range.yaml",
-            "/turbine_study:\n  ros__parameters:\n    gamma: 0.0\n",
-            "parameter `gamma` must be finite and > 0, got 0",
+            "/turbine_study:\n  ros__parameters:\n    inertia: 0.0\n",
+            "parameter `inertia` must be finite and > 0, got 0",
         ),
     ];
     for (name, text, expected) in cases {

@@ -1,5 +1,7 @@
-//! Integration tests: the real `turbine` binary on the bundled data, and bad input.
+//! Integration tests: the real binaries — the in-process study, bad input, the node set over
+//! DDS, and interop with a DDS nobody here wrote (Cyclone DDS from PyPI).
 
 mod bad_input;
+mod interop;
 mod nodes;
 mod study;

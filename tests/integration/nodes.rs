@@ -306,3 +306,74 @@ fn paced_run_follows_the_wall_clock_and_reports_itself() {
         "{e} / {coverage} vs {e0}"
     );
 }
+
+#[test]
+fn declared_parameters_are_visible_through_the_parameter_services() {
+    let domain = "79";
+    let start = |exe: &str, extra: &[&str]| {
+        let mut args = vec!["--ros-args", "-r", "__ns:=/p"];
+        args.extend_from_slice(extra);
+        KillOnDrop(
+            Command::new(bin_dir().join(exe))
+                .args(&args)
+                .env("ROS_DOMAIN_ID", domain)
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        )
+    };
+    let _plant = start(
+        "generator_plant",
+        &["-p", "gamma:=0.8", "-p", "method:=dynamic"],
+    );
+    let _controller = start("regime_controller", &[]);
+    let param = |args: &[&str]| {
+        command("turbine")
+            .arg("param")
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain)
+            .output()
+            .unwrap()
+    };
+    let o = param(&["list", "/p/generator_plant"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names: Vec<String> = stdout(&o).lines().map(|l| l.trim().to_string()).collect();
+    for n in [
+        "gamma",
+        "method",
+        "use_sim_time",
+        "inertia",
+        "rotor_radius",
+        "speedup",
+    ] {
+        assert!(names.iter().any(|x| x == n), "{n} not in {names:?}");
+    }
+    let o = param(&[
+        "get",
+        "/p/generator_plant",
+        "gamma",
+        "method",
+        "rotor_radius",
+    ]);
+    assert_eq!(
+        stdout(&o),
+        "gamma: Double value is: 0.8\nmethod: String value is: dynamic\nrotor_radius: Double value is: 40.0\n"
+    );
+    // γ exists only in the plant.
+    let o = param(&["list", "/p/regime_controller"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !stdout(&o).lines().any(|l| l.trim() == "gamma"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(stdout(&o).contains("rotor_radius"));
+    let o = param(&["list", "/p/no_such_node", "--timeout", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("no answer from list_parameters"),
+        "{}",
+        stderr(&o)
+    );
+}

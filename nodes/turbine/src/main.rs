@@ -38,6 +38,32 @@ enum Command {
     Params,
     /// Run a ROS 2 YAML launch file without ROS: each node its own process.
     Launch(LaunchArgs),
+    /// A running node's parameters, through its parameter services (like `ros2 param`).
+    #[command(subcommand)]
+    Param(ParamCommand),
+}
+
+#[derive(Subcommand)]
+enum ParamCommand {
+    /// List the parameters a node declares (like `ros2 param list NODE`).
+    List {
+        /// Fully qualified node name, e.g. /gamma_0_9/generator_plant.
+        node: String,
+        /// Seconds to wait for the node.
+        #[arg(long, default_value = "10")]
+        timeout: f64,
+    },
+    /// Print parameter values (like `ros2 param get NODE NAME`).
+    Get {
+        /// Fully qualified node name.
+        node: String,
+        /// Parameter names.
+        #[arg(required = true)]
+        names: Vec<String>,
+        /// Seconds to wait for the node.
+        #[arg(long, default_value = "10")]
+        timeout: f64,
+    },
 }
 
 #[derive(Args)]
@@ -125,6 +151,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Command::Launch(a) => launch_cmd::run(&a.file, &a.args, a.dry_run),
+        Command::Param(p) => param(p),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -234,6 +261,50 @@ fn study(args: StudyArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn param(cmd: ParamCommand) -> Result<()> {
+    use ros2_client::parameters::ParameterValue as V;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let mut tool = turbine_ros::tools::ToolNode::start("turbine_param")?;
+        match cmd {
+            ParamCommand::List { node, timeout } => {
+                let timeout = std::time::Duration::try_from_secs_f64(timeout)
+                    .context("--timeout: seconds expected")?;
+                for name in tool.list_parameters(&node, timeout).await? {
+                    println!("  {name}");
+                }
+            }
+            ParamCommand::Get {
+                node,
+                names,
+                timeout,
+            } => {
+                let timeout = std::time::Duration::try_from_secs_f64(timeout)
+                    .context("--timeout: seconds expected")?;
+                let values = tool.get_parameters(&node, &names, timeout).await?;
+                for (name, value) in names.iter().zip(values) {
+                    let text = match value {
+                        V::NotSet => bail!("{node}: parameter `{name}` is not set"),
+                        V::Boolean(b) => format!("Boolean value is: {b}"),
+                        V::Integer(i) => format!("Integer value is: {i}"),
+                        V::Double(d) => format!("Double value is: {d:?}"),
+                        V::String(s) => format!("String value is: {s}"),
+                        V::ByteArray(v) => format!("Byte values are: {v:?}"),
+                        V::BooleanArray(v) => format!("Boolean values are: {v:?}"),
+                        V::IntegerArray(v) => format!("Integer values are: {v:?}"),
+                        V::DoubleArray(v) => format!("Double values are: {v:?}"),
+                        V::StringArray(v) => format!("String values are: {v:?}"),
+                    };
+                    println!("{name}: {text}");
+                }
+            }
+        }
+        Ok(())
+    })
 }
 
 /// The parameters as a documented ROS 2 parameters file.

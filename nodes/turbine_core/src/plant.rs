@@ -6,6 +6,26 @@ use nalgebra::Vector2;
 use crate::control::{PitchMode, TorqueCommand};
 use crate::turbine::Turbine;
 
+crate::parameter_struct! {
+    /// Parameters of the generator plant alone: the controller never sees γ.
+    pub struct PlantParams {
+        /// Torque deviation factor γ [1] of the generator: m_M = γ m_M,ref (1). γ < 1: the
+        /// generator delivers less torque than asked for; γ > 1: more.
+        gamma: f64 = 1.0,
+    }
+}
+
+impl PlantParams {
+    /// Checks γ: finite, > 0 and with a stable regime-II equilibrium on this turbine.
+    pub fn validate(
+        &self,
+        turbine: &Turbine,
+    ) -> Result<crate::turbine::OperatingPoint, crate::turbine::ModelError> {
+        crate::params::require_positive("gamma", self.gamma)?;
+        turbine.operating_point(self.gamma)
+    }
+}
+
 /// The plant's state: generator speed and the electrical energy delivered so far.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlantState {
@@ -211,6 +231,24 @@ impl GammaPlant {
 mod tests {
     use super::*;
     use crate::control::{Measurement, Regime, RegimeController};
+
+    #[test]
+    fn gamma_is_validated() {
+        let t = Turbine::paper();
+        for (g, msg) in [
+            (0.0, "parameter `gamma` must be finite and > 0, got 0"),
+            (
+                f64::NAN,
+                "parameter `gamma` must be finite and > 0, got NaN",
+            ),
+            (-1.0, "parameter `gamma` must be finite and > 0, got -1"),
+        ] {
+            let e = PlantParams { gamma: g }.validate(&t).unwrap_err();
+            assert_eq!(e.to_string(), msg);
+        }
+        assert!(PlantParams { gamma: 3.0 }.validate(&t).is_err());
+        assert!(PlantParams::default().validate(&t).is_ok());
+    }
 
     #[test]
     fn energy_is_integral_of_power_at_constant_speed() {

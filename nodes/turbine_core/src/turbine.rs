@@ -45,8 +45,6 @@ crate::parameter_struct! {
         pitch_max_deg: f64 = 45.0,
         /// Regime-III torque law: `constant-torque` (14) or `constant-power` (Remark III.2).
         regime3_law: String = "constant-torque".to_string(),
-        /// Torque deviation factor γ [1] of the generator: m_M = γ m_M,ref (1).
-        gamma: f64 = 1.0,
         /// Controller period T_s [s] (dynamic method); the reference is held in between.
         control_period: f64 = 1.0,
         /// RK4 sub-steps of the plant per control period (dynamic method). One is enough at
@@ -103,7 +101,6 @@ impl TurbineParams {
             ));
         }
         Regime3Law::parse(&self.regime3_law)?;
-        require_positive("gamma", self.gamma)?;
         require_positive("control_period", self.control_period)?;
         if self.plant_substeps < 1 || self.plant_substeps > 10_000 {
             return Err(ParamError::invalid(
@@ -517,20 +514,6 @@ mod tests {
     #[test]
     fn validation_messages() {
         let cases: Vec<(TurbineParams, &str)> = vec![
-            (
-                TurbineParams {
-                    gamma: 0.0,
-                    ..Default::default()
-                },
-                "parameter `gamma` must be finite and > 0, got 0",
-            ),
-            (
-                TurbineParams {
-                    gamma: f64::NAN,
-                    ..Default::default()
-                },
-                "parameter `gamma` must be finite and > 0, got NaN",
-            ),
             (
                 TurbineParams {
                     rotor_radius: -1.0,

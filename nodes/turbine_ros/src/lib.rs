@@ -14,6 +14,7 @@ pub mod args;
 pub mod launch;
 pub mod names;
 pub mod node;
+pub mod tools;
 
 #[cfg(all(feature = "humble", feature = "jazzy"))]
 compile_error!(

@@ -157,6 +157,8 @@ pub fn latched_qos() -> QosProfile {
 /// A running ROS 2 node.
 pub struct RosNode {
     node: Node,
+    /// Latest `/clock` [ns since the epoch] when `use_sim_time` is on.
+    sim_time: Option<std::sync::Arc<std::sync::atomic::AtomicI64>>,
     identity: NodeIdentity,
     args: RosArgs,
     quiet_stdout: bool,
@@ -227,13 +229,52 @@ impl RosNode {
                 eprintln!("node spinner stopped: {e:?}");
             }
         });
-        Ok(RosNode {
+        let mut ros_node = RosNode {
             node,
+            sim_time: None,
             identity,
             quiet_stdout: args.stdout_disabled,
             args,
             _context: context,
-        })
+        };
+        if standard.use_sim_time {
+            ros_node.follow_clock()?;
+        }
+        Ok(ros_node)
+    }
+
+    /// Subscribes `/clock` as `rosgraph_msgs/msg/Clock` (ros2-client's own sim-time reader
+    /// expects `builtin_interfaces/msg/Time` there, which standard publishers do not send) and
+    /// keeps the latest value as this node's ROS time.
+    fn follow_clock(&mut self) -> Result<(), NodeError> {
+        use futures::StreamExt;
+        let qos = QosProfile::publisher_default()
+            .reliability_best_effort()
+            .history(qos::History::KeepLast { depth: 1 });
+        let sub = self.subscription::<turbine_interfaces::Clock>("/clock", &qos)?;
+        let now = std::sync::Arc::new(std::sync::atomic::AtomicI64::new(0));
+        self.sim_time = Some(now.clone());
+        tokio::spawn(async move {
+            let mut clock = Box::pin(sub.async_stream());
+            while let Some(m) = clock.next().await {
+                if let Ok((c, _)) = m {
+                    let ns = c.clock.sec as i64 * 1_000_000_000 + c.clock.nanosec as i64;
+                    now.store(ns, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        });
+        Ok(())
+    }
+
+    /// ROS time [s]: the latest `/clock` with `use_sim_time` (0 before the first), else the
+    /// system clock.
+    pub fn now(&self) -> f64 {
+        match &self.sim_time {
+            Some(t) => t.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
+            None => std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64()),
+        }
     }
 
     /// The node's name and namespace.

@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use turbine_core::control::{PitchMode, Regime, TorqueCommand};
-use turbine_core::plant::{GammaPlant, PlantState};
+use turbine_core::plant::{GammaPlant, PlantParams, PlantState};
 use turbine_core::study::{LoopSettings, Method, SampleRun};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{
@@ -99,13 +99,21 @@ struct Active {
 }
 
 async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
-    let (mut params, mut study) = (TurbineParams::default(), StudyParams::default());
-    let mut node = RosNode::start("generator_plant", args, &mut [&mut params, &mut study])?;
+    let (mut params, mut study, mut plant_params) = (
+        TurbineParams::default(),
+        StudyParams::default(),
+        PlantParams::default(),
+    );
+    let mut node = RosNode::start(
+        "generator_plant",
+        args,
+        &mut [&mut params, &mut study, &mut plant_params],
+    )?;
     study.validate()?;
     let method = study.method()?;
-    let gamma = params.gamma;
     let turbine = Turbine::new(params)?;
-    let op = turbine.operating_point(gamma)?;
+    let op = plant_params.validate(&turbine)?;
+    let gamma = plant_params.gamma;
     let mut settings = LoopSettings::of(&turbine);
     if study.paced() {
         // Paced, simulated time follows the wall clock: nothing to skip.

@@ -36,6 +36,7 @@ async fn control(args: turbine_ros::args::RosArgs) -> Result<()> {
 
     // Measured wind per sample; states that came before their wind sample wait for it.
     let mut wind: BTreeMap<u64, f64> = BTreeMap::new();
+    let mut expected_wind = 0u64;
     let mut waiting: Vec<GeneratorState> = Vec::new();
     let (mut winds, mut states, mut progress) = (
         Box::pin(wind_sub.async_stream()),
@@ -60,6 +61,10 @@ async fn control(args: turbine_ros::args::RosArgs) -> Result<()> {
         tokio::select! {
             m = winds.next() => {
                 let (m, _) = m.context("wind stream ended")?.map_err(|e| anyhow::anyhow!("wind: {e:?}"))?;
+                if m.sequence != expected_wind {
+                    anyhow::bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated", m.sequence, expected_wind);
+                }
+                expected_wind += 1;
                 if m.valid {
                     wind.insert(m.sequence, m.measured_speed);
                     let (ready, rest): (Vec<_>, Vec<_>) =
