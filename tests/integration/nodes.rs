@@ -377,3 +377,58 @@ fn declared_parameters_are_visible_through_the_parameter_services() {
         stderr(&o)
     );
 }
+
+/// A network namespace of this test run, deleted on drop.
+struct NetNs(String);
+
+impl Drop for NetNs {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
+    }
+}
+
+#[test]
+fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
+    // A namespace of our own with nothing but `lo` (which has no MULTICAST flag): the ten
+    // participants must find each other by unicast on 127.0.0.1.
+    let ns = NetNs(format!("turbine_test_{}", std::process::id()));
+    let add = Command::new("ip").args(["netns", "add", &ns.0]).status().unwrap();
+    assert!(add.success(), "`ip netns add` failed (the tests run as root with iproute2)");
+    let up = Command::new("ip")
+        .args(["netns", "exec", &ns.0, "ip", "link", "set", "lo", "up"])
+        .status()
+        .unwrap();
+    assert!(up.success());
+    let links = Command::new("ip")
+        .args(["netns", "exec", &ns.0, "ip", "-o", "link"])
+        .output()
+        .unwrap();
+    let links = stdout(&links);
+    assert_eq!(links.lines().count(), 1, "{links}");
+    assert!(!links.contains("MULTICAST"), "{links}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report.json");
+    let rows = 500;
+    let child = Command::new("ip")
+        .args(["netns", "exec", &ns.0])
+        .arg(bin_dir().join("turbine"))
+        .arg("launch")
+        .arg(launch_file("paper_study.launch.yaml"))
+        .arg(format!("max_samples:={rows}"))
+        .arg(format!("report:={}", report.display()))
+        .env("ROS_DOMAIN_ID", "80")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut guard = KillOnDrop(child);
+    let status = wait_timeout(&mut guard.0, Duration::from_secs(120)).expect("finished in time");
+    let mut err = String::new();
+    use std::io::Read;
+    guard.0.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(status.success(), "{err}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    check_execution(&r, 4, "graph");
+    assert_results_match(&r, &in_process(rows, &[]), 1e-9);
+}
