@@ -51,41 +51,63 @@ impl ToolNode {
         QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 })
     }
 
-    /// The names of the parameters declared by node `target` (fully qualified, e.g.
-    /// `/turbine/generator_plant`), within `timeout`.
-    pub async fn list_parameters(
+    /// Calls service `service` (type `rcl_interfaces/srv/<type_name>`) of node `target`,
+    /// waiting for it at most `timeout`.
+    async fn call<Req, Resp>(
         &mut self,
         target: &str,
+        service: &str,
+        type_name: &str,
+        request: Req,
         timeout: Duration,
-    ) -> Result<Vec<String>, NodeError> {
-        let name = Name::new(target, "list_parameters").map_err(dds("service name"))?;
+    ) -> Result<Resp, NodeError>
+    where
+        Req: ros2_client::Message + Clone + 'static,
+        Resp: ros2_client::Message + 'static,
+    {
+        let name = Name::new(target, service).map_err(dds("service name"))?;
         let client = self
             .node
-            .create_client::<ListParametersRequest, ListParametersResponse>(
+            .create_client::<Req, Resp>(
                 ServiceMapping::Enhanced,
                 &name,
-                &ServiceTypeName::new("rcl_interfaces", "ListParameters"),
+                &ServiceTypeName::new("rcl_interfaces", type_name),
                 Self::qos(),
                 Self::qos(),
             )
             .map_err(dds("client"))?;
         let call = async {
             client.wait_for_service(&self.node).await;
-            client
-                .async_call_service(ListParametersRequest {
-                    prefixes: vec![],
-                    depth: 0,
-                })
-                .await
+            client.async_call_service(request).await
         };
-        let response = tokio::time::timeout(timeout, call)
+        tokio::time::timeout(timeout, call)
             .await
             .map_err(|_| {
-                NodeError::Dds(format!(
-                    "{target}: no answer from list_parameters in {timeout:?}"
-                ))
+                NodeError::Dds(format!("{target}: no answer from {service} in {timeout:?}"))
             })?
-            .map_err(dds("list_parameters"))?;
+            .map_err(dds(service))
+    }
+
+    /// The names of the parameters declared by node `target` (fully qualified, e.g.
+    /// `/turbine/generator_plant`), sorted.
+    pub async fn list_parameters(
+        &mut self,
+        target: &str,
+        timeout: Duration,
+    ) -> Result<Vec<String>, NodeError> {
+        let request = ListParametersRequest {
+            prefixes: vec![],
+            depth: 0,
+        };
+        let response: ListParametersResponse = self
+            .call(
+                target,
+                "list_parameters",
+                "ListParameters",
+                request,
+                timeout,
+            )
+            .await?;
         let mut names = response.result.names;
         names.sort();
         Ok(names)
@@ -98,33 +120,12 @@ impl ToolNode {
         names: &[String],
         timeout: Duration,
     ) -> Result<Vec<ParameterValue>, NodeError> {
-        let name = Name::new(target, "get_parameters").map_err(dds("service name"))?;
-        let client = self
-            .node
-            .create_client::<GetParametersRequest, GetParametersResponse>(
-                ServiceMapping::Enhanced,
-                &name,
-                &ServiceTypeName::new("rcl_interfaces", "GetParameters"),
-                Self::qos(),
-                Self::qos(),
-            )
-            .map_err(dds("client"))?;
-        let call = async {
-            client.wait_for_service(&self.node).await;
-            client
-                .async_call_service(GetParametersRequest {
-                    names: names.to_vec(),
-                })
-                .await
+        let request = GetParametersRequest {
+            names: names.to_vec(),
         };
-        let response = tokio::time::timeout(timeout, call)
-            .await
-            .map_err(|_| {
-                NodeError::Dds(format!(
-                    "{target}: no answer from get_parameters in {timeout:?}"
-                ))
-            })?
-            .map_err(dds("get_parameters"))?;
+        let response: GetParametersResponse = self
+            .call(target, "get_parameters", "GetParameters", request, timeout)
+            .await?;
         Ok(response
             .values
             .into_iter()
