@@ -392,8 +392,14 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
     // A namespace of our own with nothing but `lo` (which has no MULTICAST flag): the ten
     // participants must find each other by unicast on 127.0.0.1.
     let ns = NetNs(format!("turbine_test_{}", std::process::id()));
-    let add = Command::new("ip").args(["netns", "add", &ns.0]).status().unwrap();
-    assert!(add.success(), "`ip netns add` failed (the tests run as root with iproute2)");
+    let add = Command::new("ip")
+        .args(["netns", "add", &ns.0])
+        .status()
+        .unwrap();
+    assert!(
+        add.success(),
+        "`ip netns add` failed (the tests run as root with iproute2)"
+    );
     let up = Command::new("ip")
         .args(["netns", "exec", &ns.0, "ip", "link", "set", "lo", "up"])
         .status()
@@ -426,7 +432,13 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
     let status = wait_timeout(&mut guard.0, Duration::from_secs(120)).expect("finished in time");
     let mut err = String::new();
     use std::io::Read;
-    guard.0.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    guard
+        .0
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
     assert!(status.success(), "{err}");
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     check_execution(&r, 4, "graph");
