@@ -4,9 +4,13 @@
 //!
 //! * `observe`s the four nodes (every topic, every value checked against the wind file), and
 //! * `replay`s the wind itself, as a foreign publisher the three other nodes must accept; their
-//!   report must then equal the in-process `turbine study` on the same rows.
+//!   report must then equal the in-process `turbine study` on the same rows;
+//! * `replay`s it with a sample dropped or repeated (`--drop` / `--repeat`): the plant and the
+//!   controller must stop with exit code 1 naming the sample, the accountant must write no report;
+//! * watches the ROS graph (`graph`): `ros_discovery_info` (what `ros2 node list` and
+//!   `ros2 node info` read) and `/rosout`.
 //!
-//! Each test has its own `ROS_DOMAIN_ID` (61–63), every wait is bounded, and every child process
+//! Each test has its own `ROS_DOMAIN_ID` (61–66), every wait is bounded, and every child process
 //! is killed when a test fails (the [`Procs`] guard).
 
 use std::fs::File;
@@ -32,6 +36,11 @@ const MATCH_TIMEOUT: Duration = Duration::from_secs(30);
 const PEER_EXIT_TIMEOUT: Duration = Duration::from_secs(PEER_TIMEOUT_S + 30);
 /// The nodes' end once the study is complete (the accountant lingers 1.5 s).
 const NODES_EXIT_TIMEOUT: Duration = Duration::from_secs(30);
+/// From the faulty sample's publication to the plant's and the controller's exit (observed:
+/// well under a second).
+const FAULT_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the accountant must go on waiting, without a report, once the others have stopped.
+const STUCK_FOR: Duration = Duration::from_secs(2);
 
 fn target_dir() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")
@@ -216,21 +225,51 @@ impl Procs {
         None
     }
 
+    fn child(&mut self, name: &str) -> &mut Child {
+        let i = self
+            .children
+            .iter()
+            .position(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("no process {name}"));
+        &mut self.children[i].1
+    }
+
+    /// The exit status of the named child, if it has exited.
+    fn status(&mut self, name: &str) -> Option<ExitStatus> {
+        match self.child(name).try_wait() {
+            Ok(st) => st,
+            Err(e) => self.fail(&format!("waiting for {name}: {e}")),
+        }
+    }
+
+    /// Kills (and reaps) the named child.
+    fn kill(&mut self, name: &str) {
+        let c = self.child(name);
+        let _ = c.kill();
+        let _ = c.wait();
+    }
+
     /// Waits until the named child exits, failing on timeout or when another child fails first.
     fn wait_exit(&mut self, name: &str, timeout: Duration) -> ExitStatus {
+        self.wait_exit_watching(name, timeout, true)
+    }
+
+    /// [`Procs::wait_exit`], with `watch_others` false: other children may fail meanwhile.
+    fn wait_exit_watching(
+        &mut self,
+        name: &str,
+        timeout: Duration,
+        watch_others: bool,
+    ) -> ExitStatus {
         let deadline = Instant::now() + timeout;
         loop {
-            let i = self
-                .children
-                .iter()
-                .position(|(n, _)| n == name)
-                .unwrap_or_else(|| panic!("no process {name}"));
-            match self.children[i].1.try_wait() {
-                Ok(Some(st)) => return st,
-                Ok(None) => {}
-                Err(e) => self.fail(&format!("waiting for {name}: {e}")),
+            if let Some(st) = self.status(name) {
+                return st;
             }
-            if let Some((other, st)) = self.crashed().filter(|(other, _)| other != name) {
+            if let Some((other, st)) = self
+                .crashed()
+                .filter(|(other, _)| watch_others && other != name)
+            {
                 self.fail(&format!("{other} failed ({st}) while waiting for {name}"));
             }
             if Instant::now() > deadline {
@@ -277,6 +316,16 @@ struct Peer {
 }
 
 impl Peer {
+    /// Takes the lines that have arrived (without waiting); returns them.
+    fn drain(&mut self) -> Vec<String> {
+        let mut new = Vec::new();
+        while let Ok(line) = self.rx.try_recv() {
+            self.lines.push(line.clone());
+            new.push(line);
+        }
+        new
+    }
+
     /// Takes lines until `done(lines so far)` holds, failing (with logs) after `timeout`, when
     /// the peer closes its output, or when a child process fails.
     fn wait_until(
@@ -601,4 +650,266 @@ fn cyclone_replays_the_wind_steady_state() {
 #[test]
 fn cyclone_replays_the_wind_dynamic() {
     cyclone_replays_the_wind(63, "dynamic", false);
+}
+
+/// (c) Cyclone replays 100 rows (steady-state) with one wind sample dropped (`--drop`) or
+/// published twice (`--repeat`): the plant and the controller must stop within seconds with exit
+/// code 1, naming the sample (`wind sample {got} arrived where {want} was expected`); the
+/// accountant, short of that sample's energy, must go on waiting and write no report. The peer
+/// itself ends once every wind reader has left (exit 0), or fails if the study completes anyway.
+fn cyclone_replay_fault(domain: u16, fault: &str, seq: u64, got: u64, want: u64) {
+    let started = Instant::now();
+    let (start, n, method) = (5200, 100, "steady-state");
+    let py = python();
+    let bins = nodes_bin_dir();
+    assert!(py.exists() && bins.exists());
+    let tmp = tempfile::tempdir().expect("a temp dir");
+    let wind = write_rows(tmp.path(), start, n);
+    let wind_s = wind.to_string_lossy().into_owned();
+    let report = tmp.path().join("report.json");
+
+    let mut procs = Procs::new(tmp.path(), domain);
+    let mut acc = vec![
+        ("max_samples", n.to_string()),
+        ("method", method.to_string()),
+        ("wind_file", wind_s.clone()),
+    ];
+    acc.push(("report", report.to_string_lossy().into_owned()));
+    procs.node("energy_accountant", &acc);
+    procs.node(
+        "generator_plant",
+        &[("method", method.to_string()), ("gamma", "0.9".into())],
+    );
+    procs.node("regime_controller", &[("method", method.to_string())]);
+    let mut peer = procs.peer(&[
+        "replay".into(),
+        "--csv".into(),
+        wind_s,
+        "--samples".into(),
+        n.to_string(),
+        "--window".into(),
+        "16".into(),
+        fault.into(),
+        seq.to_string(),
+    ]);
+    // The peer's word for the fault, in its events and its summary.
+    let kind = if fault == "--drop" {
+        "dropped"
+    } else {
+        "repeated"
+    };
+    let event = format!("EVENT {kind} {seq}");
+    let failing = ["generator_plant", "regime_controller"];
+    let deadline = Instant::now() + READY_TIMEOUT + MATCH_TIMEOUT + FAULT_TIMEOUT;
+    let mut fault_at: Option<Instant> = None;
+    let mut exits: Vec<(&str, ExitStatus, Duration)> = Vec::new();
+    while exits.len() < failing.len() {
+        if fault_at.is_none() && peer.drain().contains(&event) {
+            fault_at = Some(Instant::now());
+        }
+        for name in failing {
+            if exits.iter().all(|(n, _, _)| *n != name)
+                && let Some(st) = procs.status(name)
+            {
+                let Some(t) = fault_at else {
+                    procs.fail(&format!("{name} exited ({st}) before `{event}`"));
+                };
+                exits.push((name, st, t.elapsed()));
+            }
+        }
+        if let Some(st) = procs.status("energy_accountant") {
+            procs.fail(&format!("the accountant exited ({st}) instead of waiting"));
+        }
+        if let Some(st) = procs.status("cyclone_peer").filter(|st| !st.success()) {
+            procs.fail(&format!("the peer failed ({st}) before the nodes stopped"));
+        }
+        let now = Instant::now();
+        if now > deadline || fault_at.is_some_and(|t| now > t + FAULT_TIMEOUT) {
+            procs.fail(&format!(
+                "{fault} {seq}: after {:?}, only {:?} of {failing:?} stopped; peer said:\n{}",
+                fault_at.map(|t| t.elapsed()),
+                exits.iter().map(|e| e.0).collect::<Vec<_>>(),
+                peer.lines.join("\n")
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let message = format!("wind sample {got} arrived where {want} was expected");
+    for (name, st, _) in &exits {
+        if st.code() != Some(1) {
+            procs.fail(&format!("{name} exited with {st}, expected code 1"));
+        }
+        let log = std::fs::read_to_string(procs.log_path(name)).unwrap_or_default();
+        if !log.contains(&message) {
+            procs.fail(&format!("{name}'s stderr does not say `{message}`"));
+        }
+    }
+    // The accountant has booked the samples before the fault and waits for the next one.
+    std::thread::sleep(STUCK_FOR);
+    if let Some(st) = procs.status("energy_accountant") {
+        procs.fail(&format!("the accountant exited ({st}) instead of waiting"));
+    }
+    procs.kill("energy_accountant");
+    assert!(
+        !report.exists(),
+        "the accountant wrote a report although sample {seq} was {kind}"
+    );
+    let acc_log = std::fs::read_to_string(procs.log_path("energy_accountant")).unwrap_or_default();
+    assert!(
+        !acc_log.contains("error"),
+        "the accountant reported an error:\n{acc_log}"
+    );
+
+    let st = procs.wait_exit_watching("cyclone_peer", FAULT_TIMEOUT, false);
+    let summary = peer.summary(&mut procs);
+    if !st.success() {
+        procs.fail(&format!(
+            "the Cyclone replay failed ({st}): {}",
+            serde_json::to_string_pretty(&summary).unwrap()
+        ));
+    }
+    assert_eq!(summary["complete"], false);
+    assert_eq!(summary["readers_left"], true);
+    assert_eq!(summary[kind], serde_json::json!([seq]));
+    assert!(num(&summary["published"]) > (seq + 1) as f64, "{summary}");
+    let secs = |name: &str| {
+        exits
+            .iter()
+            .find(|e| e.0 == name)
+            .map_or(f64::NAN, |e| e.2.as_secs_f64())
+    };
+    eprintln!(
+        "{fault} {seq}: plant stopped {:.3} s and controller {:.3} s after the fault; peer \
+         published {}, accounted {}; {:.1} s in all",
+        secs("generator_plant"),
+        secs("regime_controller"),
+        summary["published"],
+        summary["samples_done"],
+        started.elapsed().as_secs_f64()
+    );
+}
+
+#[test]
+fn cyclone_drops_a_wind_sample() {
+    cyclone_replay_fault(64, "--drop", 40, 41, 40);
+}
+
+#[test]
+fn cyclone_repeats_a_wind_sample() {
+    cyclone_replay_fault(65, "--repeat", 40, 40, 41);
+}
+
+/// (d) The ROS graph as `ros2 node list` / `ros2 node info` and `/rosout` show it: Cyclone reads
+/// `ros_discovery_info` (rmw_dds_common `ParticipantEntitiesInfo`, Jazzy's 16-byte Gid) and
+/// `rt/rosout` (rcl_interfaces `Log`) while the four nodes run a 100-row study. Each node must
+/// appear with namespace `/t` and its name, its participant's GUID as gid and at least one
+/// writer gid, every writer the peer discovered on its topics (and `rosout`) listed among them;
+/// each must log its start line at INFO (20) as logger `t.<name>`; each must leave the graph at
+/// the end. The nodes start one at a time, the accountant first and the replay last, each once
+/// the peer has its start line: nothing flows before the replay exists, so the start line is
+/// still the newest entry of the node's `/rosout` history (ros2-client's rosout writer keeps
+/// KEEP_LAST 1, not rcl's 1000) whenever Cyclone matches it.
+#[test]
+fn cyclone_sees_the_ros_graph() {
+    let started = Instant::now();
+    let (domain, start, n, method) = (66, 5000, 100, "steady-state");
+    let py = python();
+    let bins = nodes_bin_dir();
+    assert!(py.exists() && bins.exists());
+    let tmp = tempfile::tempdir().expect("a temp dir");
+    let wind = write_rows(tmp.path(), start, n);
+    let wind_s = wind.to_string_lossy().into_owned();
+    let report = tmp.path().join("report.json");
+    let mut procs = Procs::new(tmp.path(), domain);
+    let shared = vec![
+        ("max_samples", n.to_string()),
+        ("method", method.to_string()),
+        ("wind_file", wind_s.clone()),
+    ];
+    let mut acc = shared.clone();
+    acc.push(("report", report.to_string_lossy().into_owned()));
+    // (binary, parameters, start line)
+    type NodeSpec<'a> = (&'a str, Vec<(&'a str, String)>, &'a str);
+    let nodes: [NodeSpec; 4] = [
+        ("energy_accountant", acc, "accounting "),
+        (
+            "generator_plant",
+            vec![("method", method.to_string()), ("gamma", "0.9".into())],
+            "plant ready",
+        ),
+        (
+            "regime_controller",
+            vec![("method", method.to_string())],
+            "controller ready",
+        ),
+        ("wind_replay", shared, "replaying "),
+    ];
+
+    let mut peer = procs.peer(&["graph".into(), "--until-left".into()]);
+    peer.wait_until(&mut procs, "the peer to be ready", READY_TIMEOUT, |l| {
+        l.iter().any(|l| l == "EVENT ready")
+    });
+    for (bin, params, _) in &nodes {
+        procs.node(bin, params);
+        let event = format!("EVENT started {NS}/{bin}");
+        peer.wait_until(
+            &mut procs,
+            &format!("{bin} in ros_discovery_info and its start line on /rosout"),
+            MATCH_TIMEOUT,
+            |l| l.contains(&event),
+        );
+    }
+    let st = procs.wait_exit("cyclone_peer", PEER_EXIT_TIMEOUT);
+    let summary = peer.summary(&mut procs);
+    if !st.success() {
+        procs.fail(&format!(
+            "the Cyclone graph watcher failed ({st}): {}",
+            serde_json::to_string_pretty(&summary).unwrap()
+        ));
+    }
+    procs.wait_nodes(NODES_EXIT_TIMEOUT);
+    assert_eq!(read_json(&report)["wind"]["samples"], n, "the study ran");
+
+    let g = &summary["graph"];
+    assert_eq!(g["gid_bytes"], 16, "Jazzy's Gid");
+    let mut participants = Vec::new();
+    let mut left = Vec::new();
+    for (bin, _, line) in &nodes {
+        let fq = format!("{NS}/{bin}");
+        let node = &g["nodes"][&fq];
+        assert!(node.is_object(), "{fq} not in the graph: {g}");
+        assert_eq!(node["namespace"], NS, "{fq}");
+        assert_eq!(node["name"], *bin, "{fq}");
+        let p = node["participant"].as_str().unwrap_or_default();
+        assert!(
+            p.len() == 32 && p.ends_with("000001c1"),
+            "{fq}: participant gid {p} is not a 16-byte participant GUID"
+        );
+        participants.push(p.to_string());
+        assert!(num(&node["max_writers"]) >= 1.0, "{fq}: no writer gid");
+        assert_eq!(
+            node["logger"],
+            format!("{}.{bin}", NS.trim_start_matches('/'))
+        );
+        assert_eq!(node["level"], 20, "{fq}: start line not at INFO");
+        let got = node["start_line"].as_str().unwrap_or_default();
+        assert!(got.starts_with(line), "{fq}: start line `{got}`");
+        let how = node["left"].as_str().unwrap_or_default();
+        assert!(
+            how == "withdrawn" || how == "gone",
+            "{fq} did not leave the graph: {node}"
+        );
+        left.push(format!("{bin} {how}"));
+    }
+    participants.sort();
+    participants.dedup();
+    assert_eq!(participants.len(), nodes.len(), "one participant per node");
+    eprintln!(
+        "graph: 4 nodes seen, logged and left in {:.1} s (peer {} s, {} ros_discovery_info \
+         updates): {}",
+        started.elapsed().as_secs_f64(),
+        summary["wall_s"],
+        g["updates"],
+        left.join(", ")
+    );
 }

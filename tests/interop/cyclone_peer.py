@@ -13,13 +13,33 @@ Modes:
            study_progress reaches `complete`.
   replay   Be the wind replay: publish the first --samples rows of --csv as WindSample on
            rt/<ns>/wind and /clock, in lockstep with the accountant's StudyProgress (window
-           --window), until StudyProgress.complete.
+           --window), until StudyProgress.complete. Faults: `--drop SEQ` never publishes wind
+           sample SEQ, `--repeat SEQ` publishes it twice in a row (both repeatable); the run
+           then must NOT complete: it ends well (exit 0) once every wind reader has left after
+           the fault (the plant and the controller stopped on it), and fails (exit 1) if the
+           study completes all the same.
+  graph    Watch the ROS graph as `ros2 node list` / `ros2 node info` and `/rosout` see it:
+           read `ros_discovery_info` (rmw_dds_common/ParticipantEntitiesInfo, Gid of
+           --gid-size bytes: 16 from Iron on, ros2-client's default `jazzy`; 24 up to Humble)
+           and `rt/rosout` (rcl_interfaces/Log), and the data topics only to learn their writers'
+           GUIDs. Each --node (default the four in --ns) must appear with its namespace and name,
+           its participant's GUID as gid, at least one writer gid, every writer discovered from
+           its participant listed in some node's writer_gid_seq (its rosout writer and the writers
+           of the topics it publishes in particular), and must log its start line (START_LINES)
+           at INFO as logger `<ns with dots>.<name>`. Ends when all have done so, or with
+           --until-left once all have left the graph again (withdrawn from ros_discovery_info, or
+           gone with their participant).
 
 Standard output carries machine-readable lines for the test driver, everything else goes to
 standard error:
   EVENT ready                          all entities exist
   EVENT matched <dds topic> <n>        the number of matched remote endpoints changed
   EVENT published <n>                  (replay) the first window is written
+  EVENT dropped|repeated <seq>         (replay) the fault is injected
+  EVENT node <fqn> <writers>           (graph) a node appears in ros_discovery_info
+  EVENT log <logger> <level>           (graph) a logger's first /rosout entry at that level
+  EVENT started <fqn>                  (graph) a node is in the graph and logged its start line
+  EVENT left <fqn> withdrawn|gone      (graph) a node left the graph
   SUMMARY {json}                       the result, also on success
 Exit status: 0 all checks passed, 1 a check failed, 2 usage or set-up error, 3 timeout.
 
@@ -36,14 +56,28 @@ Usage (the venv comes from scripts/setup-test-deps; tests/integration/interop.rs
       --csv WIND.csv --samples 500 --ns /t          # then start the four nodes on domain 42
   ROS_DOMAIN_ID=42 target/pyenv/bin/python tests/interop/cyclone_peer.py replay \
       --csv WIND.csv --samples 300 --window 16      # with controller, plant and accountant
+  ROS_DOMAIN_ID=42 target/pyenv/bin/python tests/interop/cyclone_peer.py replay \
+      --csv WIND.csv --samples 100 --drop 40        # they must stop on sample 41
+  ROS_DOMAIN_ID=42 target/pyenv/bin/python tests/interop/cyclone_peer.py graph --until-left
 
 Cyclone details that matter here (cyclonedds 11.0.1):
 * A TRANSIENT_LOCAL writer keeps for late-joining readers what its DURABILITY_SERVICE history
   says (default KEEP_LAST 1), not its HISTORY depth: set it to the depth as rmw_cyclonedds does
   (see Dds.qos), or a node that matches after the first samples gets only the last one.
 * Readers of the built-in topics (DCPSParticipant/Publication/Subscription) segfault in `take`
-  in this version; matched endpoints are inspected with get_subscription_matched_status()
-  instead. DataWriter.wait_for_acks raises AttributeError on timeout; it is not used.
+  in this version; matched endpoints are inspected with get_subscription_matched_status() and
+  (graph) get_matched_publications()/get_matched_publication_data() instead, whose `key` and
+  `participant_key` are the remote GUIDs (16 bytes, the same byte order as a Gid).
+  DataWriter.wait_for_acks raises AttributeError on timeout; it is not used.
+
+What ros2-client 0.12.1 does differently from rcl/rmw (seen with graph, tolerated here because
+`ros2 node list`/`ros2 topic echo /rosout` accept it):
+* its /rosout writer is KEEP_LAST 1 (rcl: 1000, lifespan 10 s as rcl): a reader that joins late
+  gets only a node's newest log entry, not its start line;
+* a node's writer_gid_seq also lists the participant's ros_discovery_info writer (a topic
+  without the `rt/` prefix, which the ROS tools do not show as a ROS topic);
+* at exit the final, empty ros_discovery_info is sometimes not delivered: the node then leaves
+  the graph with its participant (`gone`), as the ROS graph cache handles it too.
 """
 
 from __future__ import annotations
@@ -82,7 +116,22 @@ STANDARD_MSGS = {
     "builtin_interfaces/Duration": "int32 sec\nuint32 nanosec\n",
     "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
     "rosgraph_msgs/Clock": "builtin_interfaces/Time clock\n",
+    # /rosout (rcl_interfaces/msg/Log)
+    "rcl_interfaces/Log": (
+        "byte DEBUG=10\nbyte INFO=20\nbyte WARN=30\nbyte ERROR=40\nbyte FATAL=50\n"
+        "builtin_interfaces/Time stamp\nuint8 level\nstring name\nstring msg\nstring file\n"
+        "string function\nuint32 line\n"
+    ),
+    # ros_discovery_info (rmw_dds_common/msg); Gid.msg depends on the distribution (GID_MSG).
+    "rmw_dds_common/NodeEntitiesInfo": (
+        "string<=256 node_namespace\nstring<=256 node_name\n"
+        "Gid[] reader_gid_seq\nGid[] writer_gid_seq\n"
+    ),
+    "rmw_dds_common/ParticipantEntitiesInfo": "Gid gid\nNodeEntitiesInfo[] node_entities_info_seq\n",
 }
+# rmw_dds_common/msg/Gid: `char[24] data` up to Humble, `char[16] data` from Iron on (rmw_dds_common
+# 2.0.0); ros2-client takes the size from its distribution feature (ours: jazzy, 16).
+GID_MSG = {16: "char[16] data\n", 24: "char[24] data\n"}
 
 
 def log(msg: str) -> None:
@@ -211,10 +260,11 @@ def parse_msg(full_name: str, text: str, where: str) -> MsgSpec:
 class TypeRegistry:
     """Builds cyclonedds IdlStruct classes from .msg definitions, on demand."""
 
-    def __init__(self, msg_paths: List[Path]):
+    def __init__(self, msg_paths: List[Path], gid_size: int = 16):
         from cyclonedds.idl import types as T
         self.T = T
         self.paths = msg_paths
+        self.standard = dict(STANDARD_MSGS, **{"rmw_dds_common/Gid": GID_MSG[gid_size]})
         self.specs: Dict[str, MsgSpec] = {}
         self.classes: Dict[str, Any] = {}
         self.sources: Dict[str, str] = {}
@@ -234,8 +284,8 @@ class TypeRegistry:
             if candidate.is_file():
                 text, where = candidate.read_text(encoding="utf-8"), str(candidate)
                 break
-        if text is None and full_name in STANDARD_MSGS:
-            text, where = STANDARD_MSGS[full_name], f"<standard {full_name}>"
+        if text is None and full_name in self.standard:
+            text, where = self.standard[full_name], f"<standard {full_name}>"
         if text is None:
             raise SetupError(f"no definition of {full_name} under {', '.join(map(str, self.paths))}")
         s = parse_msg(full_name, text, where)
@@ -381,6 +431,12 @@ class Dds:
         self.matched: Dict[str, int] = {}
         # Incompatible-QoS matches seen (they also explain a topic that never matches).
         self.problems: List[str] = []
+        # With track_publications (graph mode): every remote writer ever matched by one of our
+        # readers, per DDS topic: {writer GUID hex: participant GUID hex} (16 bytes each).
+        self.track_publications = False
+        self.publications: Dict[str, Dict[str, str]] = {}
+        # ... and those matched now: {DDS topic: set of writer GUID hex}
+        self.current_publications: Dict[str, set] = {}
 
     def incompatible(self, what: str, name: str, status, peers: str) -> None:
         if status.total_count_change:
@@ -439,6 +495,8 @@ class Dds:
             if n != self.matched[name]:
                 self.matched[name] = n
                 emit(f"EVENT matched {name} {n}")
+                if self.track_publications:
+                    self.record_publications(name, r)
             self.incompatible("we request what the writer does not offer:", name,
                               r.get_requested_incompatible_qos_status(), "writer(s)")
         for name, w in self.writers.items():
@@ -448,6 +506,25 @@ class Dds:
                 emit(f"EVENT matched {name} {n}")
             self.incompatible("a reader requests more than we offer:", name,
                               w.get_offered_incompatible_qos_status(), "reader(s)")
+
+    def record_publications(self, name: str, r) -> None:
+        """Notes the GUIDs of the writers `r` is matched with (and their participants')."""
+        seen = self.publications.setdefault(name, {})
+        try:
+            handles = r.get_matched_publications()
+        except Exception as e:
+            log(f"cannot list the writers matched on {name}: {type(e).__name__}: {e}")
+            return
+        now = set()
+        for h in handles:
+            try:
+                d = r.get_matched_publication_data(h)
+            except Exception:  # gone in the meantime
+                continue
+            if d is not None:
+                seen[d.key.bytes.hex()] = d.participant_key.bytes.hex()
+                now.add(d.key.bytes.hex())
+        self.current_publications[name] = now
 
     def describe_matches(self) -> str:
         out = []
@@ -773,6 +850,286 @@ def observe(args, reg: TypeRegistry) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# graph
+
+# The line each node logs at INFO once its entities exist (nodes/turbine_nodes/src/bin/*.rs).
+START_LINES = {
+    "wind_replay": "replaying ",
+    "regime_controller": "controller ready",
+    "generator_plant": "plant ready",
+    "energy_accountant": "accounting ",
+}
+# What each node publishes (keys of topic_names; README, "The ROS 2 node set").
+NODE_TOPICS = {
+    "wind_replay": ["wind", "clock"],
+    "regime_controller": ["torque_command"],
+    "generator_plant": ["generator_state", "sample_energy"],
+    "energy_accountant": ["energy", "study_progress"],
+}
+DISCOVERY_INFO = "ros_discovery_info"
+ROSOUT = "rt/rosout"
+# The RTPS entity id of a participant: the last 4 of its 16 GUID bytes.
+PARTICIPANT_ENTITY_ID = "000001c1"
+
+
+def split_fq(fq: str) -> Tuple[str, str]:
+    if not fq.startswith("/"):
+        raise SetupError(f"--node wants a fully qualified name (/ns/name), got `{fq}`")
+    ns, _, name = fq.rpartition("/")
+    return ns or "/", name
+
+
+def fq_name(ns: str, name: str) -> str:
+    return f"{ns.rstrip('/')}/{name}"
+
+
+def logger_name(ns: str, name: str) -> str:
+    """rcl's logger name of a node: /t/regime_controller -> t.regime_controller."""
+    return ".".join([p for p in ns.split("/") if p] + [name])
+
+
+def gid_hex(g) -> str:
+    return bytes(g.data).hex()
+
+
+class Graph:
+    """What `ros2 node list` / `ros2 node info` (ros_discovery_info, matched with DDS discovery)
+    and `ros2 topic echo /rosout` would show of the nodes."""
+
+    def __init__(self, args, reg: TypeRegistry, dds: Dds, names: Dict[str, str]):
+        self.args, self.dds, self.names = args, dds, names
+        self.ns = "/" + args.ns.strip("/") if args.ns.strip("/") else "/"
+        fqs = args.node or [fq_name(self.ns, n) for n in START_LINES]
+        self.expected = [split_fq(f) for f in fqs]
+        self.log_levels = reg.constants("rcl_interfaces/Log")
+        self.info_level = self.log_levels["INFO"]
+        dds.track_publications = True
+        self.info_r = dds.reader(DISCOVERY_INFO, reg.cls("rmw_dds_common/ParticipantEntitiesInfo"),
+                                 "transient_local")
+        self.log_r = dds.reader(ROSOUT, reg.cls("rcl_interfaces/Log"), "transient_local")
+        self.start = time.monotonic()
+        # participant gid -> the nodes in its latest ros_discovery_info sample
+        self.participants: Dict[str, set] = {}
+        # (ns, name) -> what was announced for it
+        self.nodes: Dict[Tuple[str, str], Dict[str, Any]] = {}
+        # logger -> [(level, msg, stamp s, wall s at receipt, file, function, line)]
+        self.logs: Dict[str, List[Tuple[int, str, float, float, str, str, int]]] = {}
+        self.updates = 0
+        self.errors: List[str] = []
+        self.started: set = set()
+
+    def err(self, msg: str) -> None:
+        if msg not in self.errors and len(self.errors) < 100:
+            self.errors.append(msg)
+
+    def poll(self) -> None:
+        for topic, r, h in ((DISCOVERY_INFO, self.info_r, self.on_info), (ROSOUT, self.log_r, self.on_log)):
+            while True:
+                try:
+                    batch = r.take(N=64)
+                except Exception as e:  # a sample our type cannot read (e.g. a 24-byte Gid)
+                    self.err(f"cannot read {topic}: {type(e).__name__}: {e}")
+                    break
+                if not batch:
+                    break
+                for m in batch:
+                    if getattr(m, "sample_info", None) is not None and not m.sample_info.valid_data:
+                        continue  # a writer went away (the instance is no longer alive)
+                    h(m)
+        self.check_gone()
+        for key in self.expected:
+            if key not in self.started and key in self.nodes and self.start_line(key):
+                self.started.add(key)
+                emit(f"EVENT started {fq_name(*key)}")
+
+    def on_info(self, m) -> None:
+        self.updates += 1
+        gid = gid_hex(m.gid)
+        if not gid.endswith(PARTICIPANT_ENTITY_ID):
+            self.err(f"ros_discovery_info: participant gid {gid} does not end in the participant "
+                     f"entity id {PARTICIPANT_ENTITY_ID} (a Gid of another size? --gid-size)")
+        present = set()
+        for n in m.node_entities_info_seq:
+            key = (n.node_namespace, n.node_name)
+            present.add(key)
+            readers = [gid_hex(g) for g in n.reader_gid_seq]
+            writers = [gid_hex(g) for g in n.writer_gid_seq]
+            rec = self.nodes.get(key)
+            if rec is None:
+                rec = self.nodes[key] = {
+                    "participant": gid, "first_s": round(time.monotonic() - self.start, 3),
+                    "updates": 0, "left": None, "left_s": None,
+                    "writers_ever": set(), "readers_ever": set(),
+                }
+                emit(f"EVENT node {fq_name(*key)} {len(writers)}")
+            elif rec["participant"] != gid:
+                self.err(f"node {fq_name(*key)} announced by participants {rec['participant']} "
+                         f"and {gid}: `ros2 node list` would list it twice")
+            rec["updates"] += 1
+            rec["readers"], rec["writers"] = readers, writers
+            rec["readers_ever"].update(readers)
+            rec["writers_ever"].update(writers)
+            rec["left"] = None
+        for key in self.participants.get(gid, set()) - present:
+            self.leave(key, "withdrawn")
+        self.participants[gid] = present
+
+    def leave(self, key: Tuple[str, str], how: str) -> None:
+        """A node leaves the graph: `withdrawn` from its participant's ros_discovery_info, or
+        `gone` with its participant (its ros_discovery_info writer is no longer discovered; the
+        ROS graph cache then drops the participant's nodes too)."""
+        rec = self.nodes[key]
+        if rec["left"] is None:
+            rec["left"], rec["left_s"] = how, round(time.monotonic() - self.start, 3)
+            emit(f"EVENT left {fq_name(*key)} {how}")
+
+    def check_gone(self) -> None:
+        current = self.dds.current_publications.get(DISCOVERY_INFO)
+        if current is None:
+            return
+        known = self.dds.publications[DISCOVERY_INFO]
+        alive = {known[w] for w in current}
+        for key, rec in self.nodes.items():
+            # (a participant whose writer we never listed is not taken for gone)
+            if rec["left"] is None and rec["participant"] in known.values() \
+                    and rec["participant"] not in alive:
+                self.leave(key, "gone")
+
+    def on_log(self, m) -> None:
+        entries = self.logs.setdefault(m.name, [])
+        if not any(e[0] == m.level for e in entries):
+            emit(f"EVENT log {m.name} {m.level}")
+        if len(entries) < 50:
+            entries.append((m.level, m.msg, m.stamp.sec + m.stamp.nanosec * 1e-9, time.time(),
+                            m.file, m.function, m.line))
+
+    def start_line(self, key: Tuple[str, str]):
+        prefix = START_LINES.get(key[1], "")
+        for e in self.logs.get(logger_name(*key), []):
+            if e[0] == self.info_level and e[1].startswith(prefix):
+                return e
+        return None
+
+    def done(self) -> bool:
+        if len(self.started) < len(self.expected):
+            return False
+        return not self.args.until_left or all(self.nodes[k]["left"] for k in self.expected)
+
+    def final_checks(self) -> None:
+        if not self.updates:
+            writers = len(self.dds.publications.get(DISCOVERY_INFO, {}))
+            self.err(f"no ros_discovery_info sample read from {writers} writer(s) discovered, "
+                     f"Gid read as {self.args.gid_size} bytes (Cyclone drops samples it cannot "
+                     f"read: a build for a distribution with the other Gid size?)")
+        by_participant: Dict[str, set] = {}
+        for rec in self.nodes.values():
+            by_participant.setdefault(rec["participant"], set()).update(rec["writers_ever"])
+        for key in self.expected:
+            fq = fq_name(*key)
+            rec = self.nodes.get(key)
+            if rec is None:
+                seen = sorted(fq_name(*k) for k in self.nodes)
+                self.err(f"{fq} never appeared in ros_discovery_info: `ros2 node list` would not "
+                         f"show it (nodes seen: {seen})")
+            else:
+                p = rec["participant"]
+                if not rec["writers_ever"]:
+                    self.err(f"{fq}: no writer gid in ros_discovery_info")
+                for g in sorted(rec["writers_ever"] | rec["readers_ever"]):
+                    if g[:24] != p[:24]:
+                        self.err(f"{fq}: gid {g} is not an entity of its participant {p}")
+                # The DDS writers of this participant, as discovered: each must be some node's.
+                for topic, pubs in sorted(self.dds.publications.items()):
+                    for w, wp in sorted(pubs.items()):
+                        if wp == p and w not in by_participant.get(p, set()):
+                            self.err(f"{fq}: its participant's writer {w} on {topic} is in no node's "
+                                     f"writer_gid_seq (`ros2 node info` would not list it)")
+                topics = [ROSOUT]
+                if key[0] == self.ns:
+                    topics += [self.names[t] for t in NODE_TOPICS.get(key[1], [])]
+                for topic in topics:
+                    ws = [w for w, wp in self.dds.publications.get(topic, {}).items() if wp == p]
+                    if not ws:
+                        self.err(f"{fq}: no writer on {topic} from its participant {p} was discovered")
+                    elif not any(w in rec["writers_ever"] for w in ws):
+                        self.err(f"{fq}: its writer on {topic} ({ws[0]}) is not in its writer_gid_seq")
+            logger = logger_name(*key)
+            if self.start_line(key) is None:
+                got = [(e[0], e[1][:50]) for e in self.logs.get(logger, [])][:5]
+                self.err(f"{fq}: no INFO ({self.info_level}) log `{START_LINES.get(key[1], '')}...` "
+                         f"from logger `{logger}` on /rosout (its logs: {got}; loggers seen: "
+                         f"{sorted(self.logs)})")
+
+    def summary(self) -> Dict[str, Any]:
+        nodes = {}
+        for key, rec in sorted(self.nodes.items()):
+            start = self.start_line(key)
+            nodes[fq_name(*key)] = {
+                "namespace": key[0], "name": key[1], "participant": rec["participant"],
+                "readers": len(rec.get("readers", [])), "writers": len(rec.get("writers", [])),
+                "max_writers": len(rec["writers_ever"]), "updates": rec["updates"],
+                "first_s": rec["first_s"], "left": rec["left"], "left_s": rec["left_s"],
+                "logger": logger_name(*key),
+                "start_line": start[1] if start else None, "level": start[0] if start else None,
+                # stamp - wall clock at receipt: ~0 on system time, large with use_sim_time
+                "stamp_lag_s": round(start[3] - start[2], 3) if start else None,
+                "source": f"{start[4]}:{start[6]} {start[5]}" if start else None,
+            }
+        warnings = [f"{lg}: [{e[0]}] {e[1]}" for lg, es in sorted(self.logs.items())
+                    for e in es if e[0] >= self.log_levels["WARN"]]
+        return {
+            "gid_bytes": self.args.gid_size, "updates": self.updates,
+            "participants": len(self.participants), "nodes": nodes,
+            "expected": [fq_name(*k) for k in self.expected],
+            "loggers": {lg: len(es) for lg, es in sorted(self.logs.items())},
+            "warnings": warnings[:20],
+            "discovered_writers": {t: len(p) for t, p in sorted(self.dds.publications.items())},
+        }
+
+
+def graph(args, reg: TypeRegistry) -> int:
+    names = topic_names(args.ns)
+    dds = Dds(args)
+    g = Graph(args, reg, dds, names)
+    # Readers of the data topics, only for their writers' GUIDs (the data is checked by observe).
+    data = [dds.reader(names[k], reg.cls(typ), dur) for k, (typ, dur, _) in TOPICS.items()]
+    ws = dds.waitset()
+    emit("EVENT ready")
+    log(f"watching ros_discovery_info and /rosout on domain {dds.domain} for "
+        f"{', '.join(fq_name(*k) for k in g.expected)}")
+    deadline = g.start + args.timeout
+    timed_out = False
+    while not g.done():
+        ws.wait(dds.duration(milliseconds=50))
+        dds.poll_matches()
+        g.poll()
+        for r in data:
+            while r.take(N=256):
+                pass
+        if time.monotonic() > deadline:
+            timed_out = True
+            break
+    g.final_checks()
+    summary = {"mode": "graph", "graph": g.summary(), "wall_s": round(time.monotonic() - g.start, 3),
+               "matched": dds.describe_matches(), "errors": g.errors + dds.problems}
+    if timed_out:
+        missing = [fq_name(*k) for k in g.expected if k not in g.started]
+        stay = [fq_name(*k) for k in g.expected if k in g.nodes and not g.nodes[k]["left"]]
+        summary["errors"].insert(0, f"timeout after {args.timeout} s: not started {missing}, "
+                                    f"not left {stay if args.until_left else '(not waited for)'}")
+    emit("SUMMARY " + json.dumps(summary, sort_keys=True))
+    if args.summary:
+        Path(args.summary).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    for e in summary["errors"]:
+        log("FAIL: " + e)
+    log(f"graph: {len(g.nodes)} node(s) in {g.updates} ros_discovery_info update(s), "
+        f"loggers {json.dumps(summary['graph']['loggers'])}; {len(summary['errors'])} error(s)")
+    if timed_out:
+        return 3
+    return 1 if summary["errors"] else 0
+
+
+# --------------------------------------------------------------------------------------------
 # replay
 
 def replay(args, reg: TypeRegistry) -> int:
@@ -788,20 +1145,39 @@ def replay(args, reg: TypeRegistry) -> int:
     wind_w = dds.writer(names["wind"], Wind, *TOPICS["wind"][1:])
     clock_w = dds.writer(names["clock"], Clock, *TOPICS["clock"][1:])
     progress_r = dds.reader(names["study_progress"], reg.cls("turbine_msgs/StudyProgress"), "transient_local")
+    total = len(rows)
+    drop, repeat = set(args.drop), set(args.repeat)
+    for seq in sorted(drop | repeat):
+        if not 0 <= seq < total:
+            raise SetupError(f"--drop/--repeat {seq}: not a sample of 0..{total - 1}")
+    if drop & repeat:
+        raise SetupError(f"samples {sorted(drop & repeat)} both dropped and repeated")
+    faults = bool(drop or repeat)
     ws = dds.waitset()
     emit("EVENT ready")
-    total = len(rows)
     log(f"replaying {total} rows of {args.csv} (step {step_s} s) on {names['wind']}, "
-        f"domain {dds.domain}, window {args.window}")
+        f"domain {dds.domain}, window {args.window}"
+        + (f"; dropping {sorted(drop)}, repeating {sorted(repeat)}" if faults else ""))
+    dropped: List[int] = []
+    repeated: List[int] = []
 
     def publish(i: int) -> None:
+        if i in drop:
+            dropped.append(i)
+            emit(f"EVENT dropped {i}")
+            return
         r = rows[i]
         sec, ns = split_time(r.t)
         v = r.value if r.value is not None else 0.0
         clock_w.write(Clock(clock=Time(sec=sec, nanosec=ns)))
-        wind_w.write(Wind(header=Header(stamp=Time(sec=sec, nanosec=ns), frame_id=""),
-                          sequence=i, total=total, valid=r.value is not None,
-                          measured_speed=v, true_speed=v, duration=step_s))
+        m = Wind(header=Header(stamp=Time(sec=sec, nanosec=ns), frame_id=""),
+                 sequence=i, total=total, valid=r.value is not None,
+                 measured_speed=v, true_speed=v, duration=step_s)
+        wind_w.write(m)
+        if i in repeat:
+            wind_w.write(m)
+            repeated.append(i)
+            emit(f"EVENT repeated {i}")
 
     start = time.monotonic()
     deadline = start + args.timeout
@@ -811,10 +1187,19 @@ def replay(args, reg: TypeRegistry) -> int:
         nxt += 1
     emit(f"EVENT published {nxt}")
     done, progress_seen, errors, complete = 0, 0, [], False
+    # With faults: the wind readers that have matched at most, and whether they all left after
+    # a fault was published (the nodes noticed it and stopped: the expected end).
+    readers_max, readers_left = 0, False
     last_note = start
     while not complete:
         ws.wait(dds.duration(milliseconds=50))
         dds.poll_matches()
+        readers = dds.matched["w:" + names["wind"]]
+        readers_max = max(readers_max, readers)
+        if faults and (dropped or repeated) and readers_max and readers == 0:
+            readers_left = True
+            log(f"all {readers_max} wind reader(s) left after the fault")
+            break
         for m in progress_r.take(N=64):
             if getattr(m, "sample_info", None) is not None and not m.sample_info.valid_data:
                 continue
@@ -842,7 +1227,15 @@ def replay(args, reg: TypeRegistry) -> int:
         "wall_s": round(time.monotonic() - start, 3), "matched": dds.describe_matches(),
         "errors": errors + dds.problems,
     }
-    if not complete:
+    if faults:
+        summary.update(dropped=dropped, repeated=repeated, readers_left=readers_left,
+                       wind_readers_max=readers_max)
+    if faults and complete:
+        summary["errors"].insert(0, f"the study completed although samples {sorted(drop)} were "
+                                    f"dropped and {sorted(repeat)} repeated: nobody noticed")
+    elif faults and readers_left:
+        pass  # the expected end of a fault run
+    elif not complete:
         summary["errors"].insert(0, f"timeout after {args.timeout} s: published {nxt}/{total}, "
                                     f"accounted {done} ({dds.describe_matches()})")
     elif nxt != total:
@@ -853,7 +1246,7 @@ def replay(args, reg: TypeRegistry) -> int:
     for e in summary["errors"]:
         log("FAIL: " + e)
     log(f"replayed {nxt}/{total}, complete {complete}, {summary['wall_s']} s")
-    if not complete:
+    if not complete and not readers_left:
         return 3
     return 1 if summary["errors"] else 0
 
@@ -862,7 +1255,7 @@ def replay(args, reg: TypeRegistry) -> int:
 
 def main(argv: Optional[List[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("mode", choices=["observe", "replay", "types"])
+    p.add_argument("mode", choices=["observe", "replay", "graph", "types"])
     p.add_argument("--csv", default=str(REPO / "data" / "la_haute_borne_R80711_2014_10min.csv"),
                    help="wind file (the one the nodes replay, or the one to replay)")
     p.add_argument("--samples", type=int, default=0, help="first N rows (0: all), = max_samples")
@@ -878,14 +1271,26 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--timeout", type=float, default=60.0, help="give up after this many seconds")
     p.add_argument("--grace", type=float, default=2.0,
                    help="observe: seconds to keep reading after `complete` for late messages")
+    p.add_argument("--drop", type=int, action="append", default=[], metavar="SEQ",
+                   help="replay: never publish wind sample SEQ (repeatable)")
+    p.add_argument("--repeat", type=int, action="append", default=[], metavar="SEQ",
+                   help="replay: publish wind sample SEQ twice in a row (repeatable)")
+    p.add_argument("--node", action="append", default=[], metavar="FQN",
+                   help="graph: a node to expect, /ns/name (repeatable; default the four in --ns)")
+    p.add_argument("--gid-size", type=int, choices=[16, 24], default=16,
+                   help="graph: Gid bytes in ros_discovery_info (16 from Iron on, 24 up to Humble)")
+    p.add_argument("--until-left", action="store_true",
+                   help="graph: once all nodes are seen, wait until they withdraw from the graph")
     p.add_argument("--summary", help="also write the summary JSON here")
     p.add_argument("--cyclone-config", default="loopback", choices=["loopback", "default"],
                    help="loopback (unless CYCLONEDDS_URI is set) or Cyclone's own default")
     args = p.parse_args(argv)
     try:
-        reg = TypeRegistry([Path(x) for x in args.msg_path] + [DEFAULT_MSGS])
+        reg = TypeRegistry([Path(x) for x in args.msg_path] + [DEFAULT_MSGS], args.gid_size)
         if args.mode == "types":
-            for t in sorted({t for t, _, _ in TOPICS.values()}):
+            graph_types = ["rcl_interfaces/Log", "rmw_dds_common/ParticipantEntitiesInfo",
+                           "rmw_dds_common/NodeEntitiesInfo", "rmw_dds_common/Gid"]
+            for t in sorted({t for t, _, _ in TOPICS.values()}) + graph_types:
                 c = reg.cls(t)
                 print(f"{reg.dds_type_name(t)}  ({reg.sources[t]})")
                 for f in reg.spec(t).fields:
@@ -893,7 +1298,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 for k, v in reg.constants(t).items():
                     print(f"    const {k} = {v!r}")
             return 0
-        return observe(args, reg) if args.mode == "observe" else replay(args, reg)
+        return {"observe": observe, "replay": replay, "graph": graph}[args.mode](args, reg)
     except SetupError as e:
         log(f"error: {e}")
         return 2

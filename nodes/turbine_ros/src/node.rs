@@ -334,16 +334,28 @@ impl RosNode {
             .map_err(|e| NodeError::Dds(format!("subscription `{topic}`: {e:?}")))
     }
 
-    /// Logs to `/rosout` (logger `ns.name`) and to stderr.
+    /// Logs to `/rosout` (logger `ns.name`, with the caller's file and line) and to stderr.
+    #[track_caller]
     pub fn log(&self, level: LogLevel, message: &str) {
+        let caller = std::panic::Location::caller();
         let logger = self
             .identity
             .fully_qualified()
             .trim_start_matches('/')
             .replace('/', ".");
-        let now = self.node.time_now();
-        self.node
-            .rosout_raw(now.into(), level, &logger, message, file!(), "", line!());
+        let t = turbine_interfaces::Time::from_secs_f64(self.now());
+        let stamp = ros2_client::builtin_interfaces::Time::from_nanos(
+            t.sec as i64 * 1_000_000_000 + t.nanosec as i64,
+        );
+        self.node.rosout_raw(
+            stamp,
+            level,
+            &logger,
+            message,
+            caller.file(),
+            "",
+            caller.line(),
+        );
         if !self.quiet_stdout {
             let tag = match level {
                 LogLevel::Fatal => "FATAL",
@@ -357,11 +369,13 @@ impl RosNode {
     }
 
     /// Logs at INFO.
+    #[track_caller]
     pub fn info(&self, message: &str) {
         self.log(LogLevel::Info, message);
     }
 
     /// Logs at ERROR.
+    #[track_caller]
     pub fn error(&self, message: &str) {
         self.log(LogLevel::Error, message);
     }
