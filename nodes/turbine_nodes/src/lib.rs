@@ -162,10 +162,16 @@ where
         }
     };
     let result = runtime.block_on(async move {
-        tokio::select! {
+        let r = tokio::select! {
             r = body(args) => r,
             _ = tokio::signal::ctrl_c() => Err(anyhow::anyhow!("interrupted")),
+        };
+        if let Err(e) = &r {
+            // Also on /rosout, for users who watch only that; give it a moment to leave.
+            turbine_ros::node::log_fatal(&format!("{e:#}"));
+            tokio::time::sleep(std::time::Duration::from_millis(100)).await;
         }
+        r
     });
     // RustDDS threads are left to the process exit.
     runtime.shutdown_background();

@@ -154,6 +154,26 @@ pub fn latched_qos() -> QosProfile {
         .history(qos::History::KeepLast { depth: 1 })
 }
 
+/// The process's node, for reporting a fatal error on `/rosout` after the node's task ended.
+static FATAL_LOGGER: std::sync::OnceLock<(ros2_client::dds::NodeLoggingHandle, String)> =
+    std::sync::OnceLock::new();
+
+/// Logs a fatal error on `/rosout` from the node this process started (if any), so that a user
+/// watching `/rosout` sees why the node stops; stderr is the caller's business.
+pub fn log_fatal(message: &str) {
+    if let Some((handle, logger)) = FATAL_LOGGER.get() {
+        handle.rosout_raw(
+            ros2_client::builtin_interfaces::Time::from_nanos(0),
+            LogLevel::Fatal,
+            logger,
+            message,
+            file!(),
+            "",
+            line!(),
+        );
+    }
+}
+
 /// A running ROS 2 node.
 pub struct RosNode {
     node: Node,
@@ -240,6 +260,12 @@ impl RosNode {
         if standard.use_sim_time {
             ros_node.follow_clock()?;
         }
+        let logger = ros_node
+            .identity
+            .fully_qualified()
+            .trim_start_matches('/')
+            .replace('/', ".");
+        let _ = FATAL_LOGGER.set((ros_node.node.logging_handle(), logger));
         Ok(ros_node)
     }
 
