@@ -51,6 +51,13 @@ impl NodeIdentity {
         }
     }
 
+    /// The logger name of this node, as rcl forms it: `/ns/name` → `ns.name`.
+    pub fn logger_name(&self) -> String {
+        self.fully_qualified()
+            .trim_start_matches('/')
+            .replace('/', ".")
+    }
+
     /// Expands a topic name: absolute stays, `~/x` → `/ns/node/x`, relative → `/ns/x`.
     pub fn expand(&self, topic: &str) -> String {
         if topic.starts_with('/') {
@@ -97,6 +104,7 @@ mod tests {
     fn expansion_and_remaps() {
         let n = NodeIdentity::new("/gamma_0_9", "plant").unwrap();
         assert_eq!(n.fully_qualified(), "/gamma_0_9/plant");
+        assert_eq!(n.logger_name(), "gamma_0_9.plant");
         assert_eq!(n.expand("wind"), "/gamma_0_9/wind");
         assert_eq!(n.expand("/clock"), "/clock");
         assert_eq!(n.expand("~/state"), "/gamma_0_9/plant/state");

@@ -177,6 +177,8 @@ pub fn log_fatal(message: &str) {
 /// A running ROS 2 node.
 pub struct RosNode {
     node: Node,
+    /// Logger name (`ns.name`), for `/rosout` and stderr.
+    logger: String,
     /// Latest `/clock` [ns since the epoch] when `use_sim_time` is on.
     sim_time: Option<std::sync::Arc<std::sync::atomic::AtomicI64>>,
     identity: NodeIdentity,
@@ -251,6 +253,7 @@ impl RosNode {
         });
         let mut ros_node = RosNode {
             node,
+            logger: identity.logger_name(),
             sim_time: None,
             identity,
             quiet_stdout: args.stdout_disabled,
@@ -260,12 +263,7 @@ impl RosNode {
         if standard.use_sim_time {
             ros_node.follow_clock()?;
         }
-        let logger = ros_node
-            .identity
-            .fully_qualified()
-            .trim_start_matches('/')
-            .replace('/', ".");
-        let _ = FATAL_LOGGER.set((ros_node.node.logging_handle(), logger));
+        let _ = FATAL_LOGGER.set((ros_node.node.logging_handle(), ros_node.logger.clone()));
         Ok(ros_node)
     }
 
@@ -364,11 +362,6 @@ impl RosNode {
     #[track_caller]
     pub fn log(&self, level: LogLevel, message: &str) {
         let caller = std::panic::Location::caller();
-        let logger = self
-            .identity
-            .fully_qualified()
-            .trim_start_matches('/')
-            .replace('/', ".");
         let t = turbine_interfaces::Time::from_secs_f64(self.now());
         let stamp = ros2_client::builtin_interfaces::Time::from_nanos(
             t.sec as i64 * 1_000_000_000 + t.nanosec as i64,
@@ -376,7 +369,7 @@ impl RosNode {
         self.node.rosout_raw(
             stamp,
             level,
-            &logger,
+            &self.logger,
             message,
             caller.file(),
             "",
@@ -390,7 +383,7 @@ impl RosNode {
                 LogLevel::Info => "INFO",
                 LogLevel::Debug => "DEBUG",
             };
-            eprintln!("[{tag}] [{logger}]: {message}");
+            eprintln!("[{tag}] [{}]: {message}", self.logger);
         }
     }
 

@@ -88,6 +88,24 @@ impl Outputs {
             })
             .map_err(|e| anyhow!("publishing sample energy {}: {e:?}", w.sequence))
     }
+
+    /// The energy of a dynamic sample that has ended (by time, or because the next one came).
+    fn finish(&self, a: &Active) -> Result<()> {
+        let r = &a.run;
+        self.energy(
+            &a.wind,
+            a.regime,
+            r.energy_j(),
+            r.steps(),
+            r.skipped_s(),
+            r.settled(),
+        )
+    }
+
+    /// The (empty) energy of a missing sample.
+    fn missing(&self, w: &WindSample) -> Result<()> {
+        self.energy(w, None, 0.0, 0, 0.0, true)
+    }
 }
 
 /// A sample being integrated by the dynamic loop.
@@ -168,7 +186,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
         while let Some(w) = queue.pop_front() {
             if !w.valid {
                 *carried = None;
-                out.energy(&w, None, 0.0, 0, 0.0, true)?;
+                out.missing(&w)?;
                 continue;
             }
             let st = carried
@@ -214,7 +232,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
                         if paced_dynamic {
                             // A new sample ends the one under way, if it has not ended by time.
                             if let Some(a) = active.take() {
-                                out.energy(&a.wind, a.regime, a.run.energy_j(), a.run.steps(), a.run.skipped_s(), a.run.settled())?;
+                                out.finish(&a)?;
                             }
                             queue.push_back(w);
                             active = start_next(&mut queue, &mut carried)?;
@@ -255,7 +273,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
                         a.step += 1;
                         a.regime = Some(cmd.regime);
                         if a.run.finished() {
-                            out.energy(&a.wind, a.regime, a.run.energy_j(), a.run.steps(), a.run.skipped_s(), a.run.settled())?;
+                            out.finish(a)?;
                             active = start_next(&mut queue, &mut carried)?;
                         } else {
                             let t = a.wind.header.stamp.as_secs_f64() + a.run.elapsed();
@@ -278,7 +296,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
                     let t = a.wind.header.stamp.as_secs_f64() + a.run.elapsed();
                     out.state(a.wind.sequence, a.step, t, st, a.wind.true_speed, Some(&cmd))?;
                     if a.run.finished() {
-                        out.energy(&a.wind, a.regime, a.run.energy_j(), a.run.steps(), a.run.skipped_s(), a.run.settled())?;
+                        out.finish(a)?;
                         active = None;
                     }
                 }
@@ -299,7 +317,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
 fn flush_missing(pending: &mut VecDeque<(WindSample, PlantState)>, out: &Outputs) -> Result<()> {
     while pending.front().is_some_and(|(w, _)| !w.valid) {
         if let Some((w, _)) = pending.pop_front() {
-            out.energy(&w, None, 0.0, 0, 0.0, true)?;
+            out.missing(&w)?;
         }
     }
     Ok(())
