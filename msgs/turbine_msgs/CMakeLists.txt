@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SampleEnergy.msg"
   "msg/EnergyReport.msg"
   "msg/StudyProgress.msg"
+  "msg/RecorderProgress.msg"
   DEPENDENCIES std_msgs builtin_interfaces)
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -8,6 +8,9 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod cdr;
+pub mod registry;
+
 /// The ROS 2 type name of a Rust field type (`float64`, `std_msgs/Header`, `float64[4]`).
 pub trait RosType {
     /// The type as written in a `.msg` file.
@@ -320,6 +323,26 @@ ros_message! {
     }
 }
 
+ros_message! {
+    /// The bag recorder's acknowledgement to one plant (flow control while recording).
+    RecorderProgress = "turbine_msgs", include_str!("../../turbine_msgs/msg/RecorderProgress.msg");
+    consts {}
+    {
+        /// Simulated time.
+        header: Header,
+        /// Namespace of the turbine.
+        turbine: String,
+        /// Wind sample of the last state in the bag.
+        sequence: u64,
+        /// Control step of the last state in the bag.
+        step: u32,
+        /// GeneratorState messages of this turbine in the bag.
+        generator_states: u64,
+        /// False when the recorder has stopped.
+        recording: bool,
+    }
+}
+
 /// Regime number in messages (TorqueCommand::REGIME_*), from 0-based index I = 0 … IV = 3.
 pub fn regime_code(index: usize) -> u8 {
     index as u8 + 1
@@ -432,6 +455,7 @@ mod tests {
         check::<SampleEnergy>();
         check::<EnergyReport>();
         check::<StudyProgress>();
+        check::<RecorderProgress>();
         check::<Header>();
         check::<Time>();
         check::<Clock>();
@@ -445,17 +469,13 @@ mod tests {
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
             .collect();
         names.sort();
-        assert_eq!(
-            names,
-            [
-                "EnergyReport.msg",
-                "GeneratorState.msg",
-                "SampleEnergy.msg",
-                "StudyProgress.msg",
-                "TorqueCommand.msg",
-                "WindSample.msg"
-            ]
-        );
+        let mut registered: Vec<String> = registry::KNOWN
+            .iter()
+            .filter_map(|t| t.name.strip_prefix("turbine_msgs/msg/"))
+            .map(|n| format!("{n}.msg"))
+            .collect();
+        registered.sort();
+        assert_eq!(names, registered, "msg files vs registry::KNOWN");
         let cmake = include_str!("../../turbine_msgs/CMakeLists.txt");
         for n in &names {
             assert!(
