@@ -15,6 +15,7 @@
 //! - [`params`], [`params_file`]: typed ROS 2 parameters and parameter YAML files.
 
 pub mod accounting;
+pub mod books;
 pub mod control;
 pub mod cp;
 pub mod params;

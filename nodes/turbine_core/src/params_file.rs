@@ -273,6 +273,26 @@ fn flatten_params(
     }
 }
 
+/// A parameter set as a documented ROS 2 parameters file (`/**: ros__parameters:`), what
+/// `turbine params` prints and what a recorded bag keeps of the model it ran.
+pub fn to_params_file(params: &dyn crate::params::Parameters) -> String {
+    let mut s = String::from(
+        "# turbine-gamma model parameters (defaults reproduce the paper).\n/**:\n  ros__parameters:\n",
+    );
+    for d in params.descriptors() {
+        for line in d.description.lines() {
+            s.push_str(&format!("    # {}\n", line.trim()));
+        }
+        let value = match &d.value {
+            crate::params::ParamValue::String(v) => format!("\"{v}\""),
+            crate::params::ParamValue::Double(v) => format!("{v:?}"),
+            other => other.to_string(),
+        };
+        s.push_str(&format!("    {}: {}\n", d.name, value));
+    }
+    s
+}
+
 /// Converts a YAML scalar or homogeneous list into a parameter value (the message says what is
 /// wrong, without the parameter's name).
 pub fn yaml_to_value(value: &Yaml) -> Result<ParamValue, String> {

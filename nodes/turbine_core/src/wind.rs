@@ -247,6 +247,28 @@ impl Series {
         }
     }
 
+    /// A series from rows already read elsewhere (e.g. replayed and recorded in a bag): counts and
+    /// gaps computed as [`Series::parse`] does. `step_s` is the regular step.
+    pub fn from_samples(
+        path: &str,
+        time_column: &str,
+        value_column: &str,
+        samples: Vec<Sample>,
+        step_s: f64,
+    ) -> Series {
+        let step_ms = (step_s * 1000.0).round() as i64;
+        Series {
+            path: path.to_string(),
+            time_column: time_column.to_string(),
+            value_column: value_column.to_string(),
+            missing: samples.iter().filter(|s| s.value.is_none()).count(),
+            invalid: samples.iter().filter(|s| s.invalid).count(),
+            gaps: find_gaps(&samples, step_ms),
+            samples,
+            step_s,
+        }
+    }
+
     /// Reads a series from a file.
     pub fn read(path: &Path, options: &ReadOptions) -> Result<Self, SeriesError> {
         let shown = path.display().to_string();

@@ -8,10 +8,10 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use futures::stream::select_all;
-use turbine_core::accounting::EnergyLedger;
+use turbine_core::books::{SampleRecord, TurbineBooks, study_of_books};
 use turbine_core::parameter_struct;
 use turbine_core::report::{Execution, Report};
-use turbine_core::study::{DynamicStats, GammaRun, Method, Study, run_gamma};
+use turbine_core::study::Method;
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{EnergyReport, Header, SampleEnergy, StudyProgress};
 use turbine_nodes::{StudyParams, WindParams, energy_qos, regime_of, run_node, topics};
@@ -33,13 +33,9 @@ parameter_struct! {
     }
 }
 
-/// One turbine's books.
+/// One turbine's books and where its running total goes.
 struct Books {
-    name: String,
-    ledger: EnergyLedger,
-    gamma: Option<f64>,
-    stats: DynamicStats,
-    previous_valid: bool,
+    books: TurbineBooks,
     energy_pub: ros2_client::dds::Publisher<EnergyReport>,
 }
 
@@ -96,16 +92,13 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
         subs.push(
             node.subscription::<SampleEnergy>(&topic(ns, topics::SAMPLE_ENERGY), &energy_qos())?,
         );
+        let name = if ns.is_empty() {
+            node.identity().namespace.clone()
+        } else {
+            ns.clone()
+        };
         books.push(Books {
-            name: if ns.is_empty() {
-                node.identity().namespace.clone()
-            } else {
-                ns.clone()
-            },
-            ledger: EnergyLedger::new(),
-            gamma: None,
-            stats: DynamicStats::default(),
-            previous_valid: false,
+            books: TurbineBooks::new(&name, method),
             energy_pub: node.publisher::<EnergyReport>(
                 &topic(ns, topics::ENERGY),
                 &turbine_ros::node::data_qos(10),
@@ -121,16 +114,16 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
     ));
     let tariff = turbine.params().tariff_eur_per_kwh;
     let publish_energy = |b: &Books, t: f64| {
-        let e = b.ledger.by_regime_wh();
+        let ledger = b.books.ledger();
         let _ = b.energy_pub.publish(EnergyReport {
             header: Header::at(t),
-            turbine: b.name.clone(),
-            gamma: b.gamma.unwrap_or(f64::NAN),
-            samples_accounted: b.ledger.samples(),
+            turbine: b.books.name().to_string(),
+            gamma: b.books.gamma().unwrap_or(f64::NAN),
+            samples_accounted: ledger.samples(),
             samples_total: total,
-            energy_by_regime: e,
-            energy: b.ledger.total_wh(),
-            earnings: b.ledger.total_wh() / 1000.0 * tariff,
+            energy_by_regime: ledger.by_regime_wh(),
+            energy: ledger.total_wh(),
+            earnings: ledger.total_wh() / 1000.0 * tariff,
         });
     };
 
@@ -142,41 +135,28 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
     let mut done = 0u64;
     while done < total {
         let (i, m) = streams.next().await.context("energy streams ended")?;
-        let (se, _) = m.map_err(|e| anyhow!("sample energy of {}: {e:?}", books[i].name))?;
+        let (se, _) =
+            m.map_err(|e| anyhow!("sample energy of {}: {e:?}", books[i].books.name()))?;
         let b = &mut books[i];
-        let what = |e: &dyn std::fmt::Display| anyhow!("turbine {}: {e}", b.name);
-        if se.valid {
-            let regime = regime_of(se.regime).ok_or_else(|| {
-                anyhow!("turbine {}: sample {} has no regime", b.name, se.sequence)
-            })?;
-            b.ledger
-                .record(se.sequence, regime, se.energy / 3600.0)
-                .map_err(|e| what(&e))?;
-            if method == Method::Dynamic {
-                b.stats.control_steps += u64::from(se.control_steps);
-                b.stats.fast_forwarded_s += se.fast_forwarded;
-                b.stats.unsettled_samples += u64::from(!se.settled);
-                b.stats.restarts += u64::from(!b.previous_valid);
-            }
-            match b.gamma {
-                None => b.gamma = Some(se.gamma),
-                Some(g) if g != se.gamma => bail!(
-                    "turbine {}: gamma changed from {g} to {} at sample {}",
-                    b.name,
-                    se.gamma,
-                    se.sequence
-                ),
-                Some(_) => {}
-            }
-        } else {
-            b.ledger.record_missing(se.sequence).map_err(|e| what(&e))?;
-        }
-        b.previous_valid = se.valid;
-        let n = b.ledger.samples();
+        b.books.record(&SampleRecord {
+            sequence: se.sequence,
+            valid: se.valid,
+            regime: regime_of(se.regime),
+            energy_j: se.energy,
+            gamma: se.gamma,
+            control_steps: u64::from(se.control_steps),
+            fast_forwarded_s: se.fast_forwarded,
+            settled: se.settled,
+        })?;
+        let n = b.books.ledger().samples();
         if n % settings.energy_every as u64 == 0 || n == total {
             publish_energy(b, se.header.stamp.as_secs_f64());
         }
-        let now_done = books.iter().map(|b| b.ledger.samples()).min().unwrap_or(0);
+        let now_done = books
+            .iter()
+            .map(|b| b.books.ledger().samples())
+            .min()
+            .unwrap_or(0);
         if now_done > done {
             let crossed = now_done / progress_every > done / progress_every;
             done = now_done;
@@ -194,41 +174,20 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
     }
 
     // Every sample of every turbine is booked once: the report.
-    let mut runs = Vec::new();
-    for b in &books {
-        b.ledger
-            .finish(total)
-            .map_err(|e| anyhow!("turbine {}: {e}", b.name))?;
-        let gamma = b
-            .gamma
-            .ok_or_else(|| anyhow!("turbine {}: no valid sample", b.name))?;
-        runs.push(GammaRun {
-            operating_point: turbine.operating_point(gamma)?,
-            energy_by_regime_wh: b.ledger.by_regime_wh(),
-            dynamic: (method == Method::Dynamic).then_some(b.stats),
-        });
-    }
-    let (reference, source) = match runs.iter().find(|r| r.operating_point.gamma == 1.0) {
-        Some(r) => (r.clone(), "graph"),
-        None => (run_gamma(&turbine, &series, 1.0, method)?, "in-process"),
-    };
-    let run = Study {
-        method,
-        runs,
-        reference,
-    };
+    let all: Vec<TurbineBooks> = books.iter().map(|b| b.books.clone()).collect();
+    let (run, source) = study_of_books(&turbine, &series, method, &all)?;
     let mut report = Report::new(&turbine, &series, &run);
     report.execution = Some(Execution {
         transport: "dds".into(),
         mode: if study.paced() { "paced" } else { "lockstep" }.into(),
         speedup: study.speedup,
-        turbines: books.iter().map(|b| b.name.clone()).collect(),
-        reference: source.into(),
+        turbines: all.iter().map(|b| b.name().to_string()).collect(),
+        reference: source.as_str().into(),
         wall_s: started.elapsed().as_secs_f64(),
         time_coverage: if study.paced() && method == Method::Dynamic {
-            let integrated: f64 = books
+            let integrated: f64 = all
                 .iter()
-                .map(|b| b.stats.control_steps as f64 * turbine.params().control_period)
+                .map(|b| b.stats().control_steps as f64 * turbine.params().control_period)
                 .sum();
             let nominal = books.len() as f64 * series.valid() as f64 * series.step_s;
             (integrated / nominal).min(1.0)
