@@ -218,14 +218,38 @@ impl Context<'_> {
         while let Some(start) = rest.find("$(") {
             out.push_str(&rest[..start]);
             let after = &rest[start + 2..];
+            // The matching parenthesis: substitutions nest, `$(eval "'$(var x)' != ''")`.
+            let mut depth = 0usize;
             let end = after
-                .find(')')
+                .char_indices()
+                .find(|&(_, c)| match c {
+                    '(' => {
+                        depth += 1;
+                        false
+                    }
+                    ')' if depth == 0 => true,
+                    ')' => {
+                        depth -= 1;
+                        false
+                    }
+                    _ => false,
+                })
+                .map(|(i, _)| i)
                 .ok_or_else(|| self.err(format!("unclosed substitution in `{text}`")))?;
             let inner = self.subst(&after[..end])?;
             let mut words = inner.split_whitespace();
             let kind = words.next().unwrap_or("");
             let args: Vec<&str> = words.collect();
             let value = match (kind, args.as_slice()) {
+                ("eval", _) => {
+                    let expr = inner.trim_start()["eval".len()..].trim();
+                    eval_comparison(expr).ok_or_else(|| {
+                        self.err(format!(
+                            "$(eval {expr}): this launcher evaluates only string comparisons \
+                             ('a' == 'b', 'a' != 'b') and true/false"
+                        ))
+                    })?
+                }
                 ("var", [name]) => self.vars.get(*name).cloned().ok_or_else(|| {
                     self.err(format!("$(var {name}): no launch argument `{name}`"))
                 })?,
@@ -256,6 +280,38 @@ impl Context<'_> {
             Some(format!("/{}", self.namespace.join("/")))
         }
     }
+}
+
+/// The subset of Python that launch files here use in `$(eval …)`: a comparison of two quoted
+/// strings with `==` or `!=`, or a literal `True`/`False`; gives `true`/`false`.
+fn eval_comparison(expr: &str) -> Option<String> {
+    let expr = expr.trim();
+    let expr = expr
+        .strip_prefix('"')
+        .and_then(|e| e.strip_suffix('"'))
+        .unwrap_or(expr)
+        .trim();
+    match expr {
+        "True" | "true" => return Some("true".into()),
+        "False" | "false" => return Some("false".into()),
+        _ => {}
+    }
+    let unquote = |s: &str| -> Option<String> {
+        let s = s.trim();
+        let q = s.chars().next()?;
+        if (q == '\'' || q == '"') && s.len() >= 2 && s.ends_with(q) {
+            Some(s[1..s.len() - 1].to_string())
+        } else {
+            None
+        }
+    };
+    let (op, (a, b)) = if let Some(p) = expr.split_once("!=") {
+        ("!=", p)
+    } else {
+        ("==", expr.split_once("==")?)
+    };
+    let (a, b) = (unquote(a)?, unquote(b)?);
+    Some(((a == b) == (op == "==")).to_string())
 }
 
 fn text_of(y: &Yaml) -> Option<String> {
@@ -732,6 +788,46 @@ launch:
             Executable::Command(vec!["recorder".into(), "-o".into(), "wx".into()])
         );
         assert_eq!(plan.args["record"], "true");
+    }
+
+    #[test]
+    fn eval_compares_strings_and_nests() {
+        assert_eq!(
+            eval_comparison("\"'/tmp/b' != ''\"").as_deref(),
+            Some("true")
+        );
+        assert_eq!(eval_comparison("'' != ''").as_deref(), Some("false"));
+        assert_eq!(eval_comparison("\"a\" == 'a'").as_deref(), Some("true"));
+        assert_eq!(eval_comparison("True").as_deref(), Some("true"));
+        assert_eq!(eval_comparison("1 + 2"), None);
+        let d = tempfile::tempdir().unwrap();
+        let f = write(
+            d.path(),
+            "r.launch.yaml",
+            r#"
+launch:
+- arg: {name: record, default: ""}
+- executable: {cmd: "rec $(var record)", name: rec, if: "$(eval \"'$(var record)' != ''\")"}
+- executable: {cmd: "bad", name: bad, if: "$(eval '$(var record)' in ['x'])", unless: "true"}
+"#,
+        );
+        assert!(
+            load(&f, &[], &no_share).is_err(),
+            "unsupported eval is an error"
+        );
+        let text = std::fs::read_to_string(&f).unwrap();
+        let text: String = text
+            .lines()
+            .filter(|l| !l.contains("bad"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        std::fs::write(&f, text).unwrap();
+        assert!(load(&f, &[], &no_share).unwrap().processes.is_empty());
+        let plan = load(&f, &[("record".into(), "/tmp/b".into())], &no_share).unwrap();
+        assert_eq!(
+            plan.processes[0].executable,
+            Executable::Command(vec!["rec".into(), "/tmp/b".into()])
+        );
     }
 
     #[test]

@@ -4,13 +4,16 @@
 //! - [`names`]: name expansion and remapping;
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
-//!   typed publishers and subscriptions.
+//!   typed publishers and subscriptions;
+//! - [`graph`]: the ROS graph from DDS discovery (topics, types, offered QoS, nodes of
+//!   `ros_discovery_info`) and [`tools`]: the tool node the `turbine` commands use.
 //!
 //! The ROS distribution is chosen at build time: feature `jazzy` (default; Iron and later) or
 //! `humble` (Humble and earlier), which sets the Gid size that `ros2 node list` expects in
 //! `ros_discovery_info`.
 
 pub mod args;
+pub mod graph;
 pub mod launch;
 pub mod names;
 pub mod node;

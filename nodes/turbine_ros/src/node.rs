@@ -334,6 +334,11 @@ impl RosNode {
             .map_err(|e| NodeError::Dds(format!("topic `{resolved}`: {e:?}")))
     }
 
+    /// The DDS context (for discovery: the participant's discovered writers and readers).
+    pub fn context(&self) -> &Context {
+        &self._context
+    }
+
     /// A publisher on `topic` (resolved and remapped).
     pub fn publisher<M: RosMessage>(
         &mut self,

@@ -1,21 +1,30 @@
 //! Client side of the ROS graph, for the command-line tools: the parameter services of a running
-//! node (what `ros2 param list` / `ros2 param get` call).
+//! node (what `ros2 param list` / `ros2 param get` call), the discovered topics and nodes (what
+//! `ros2 topic list` / `ros2 node list` read, see [`crate::graph`]) and typed subscriptions to
+//! topics found at run time (`ros2 topic echo`).
 
 use std::time::Duration;
 
-use ros2_client::dds::{Context, ContextOptions, Node};
+use ros2_client::dds::rustdds::{DomainParticipant, RTPSEntity};
+use ros2_client::dds::{Context, ContextOptions, Node, Subscription};
 use ros2_client::parameters::ParameterValue;
+use ros2_client::qos;
 use ros2_client::rcl_interfaces::{
     GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse,
 };
 use ros2_client::{Name, NodeName, NodeOptions, QosProfile, ServiceMapping, ServiceTypeName};
 
+use crate::graph::{
+    self, NodeGraph, Offered, ParticipantEntitiesInfo, ROS_DISCOVERY_TOPIC, ROS_DISCOVERY_TYPE,
+    TopicInfo,
+};
 use crate::node::{NodeError, domain_id_from_env};
 
-/// A short-lived tool node on `ROS_DOMAIN_ID`.
+/// A short-lived tool node on `ROS_DOMAIN_ID` (one DDS participant). Name it with a leading `_`
+/// to keep it out of `ros2 node list` (as the ROS tools' own `_ros2cli_…` nodes).
 pub struct ToolNode {
     node: Node,
-    _context: Context,
+    context: Context,
 }
 
 fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
@@ -41,10 +50,166 @@ impl ToolNode {
         tokio::spawn(async move {
             let _ = spinner.spin().await;
         });
-        Ok(ToolNode {
-            node,
-            _context: context,
+        Ok(ToolNode { node, context })
+    }
+
+    /// The node's DDS participant (for discovery queries).
+    pub fn participant(&self) -> DomainParticipant {
+        self.context.domain_participant()
+    }
+
+    /// The Gid of this tool's participant.
+    pub fn gid(&self) -> ros2_client::Gid {
+        ros2_client::Gid::from(self.participant().guid())
+    }
+
+    /// Every ROS topic discovered so far, sorted by name; this tool's own endpoints (RustDDS's
+    /// discovery database lists the local ones too) are left out.
+    pub fn topics(&self) -> Vec<TopicInfo> {
+        let own = self.gid();
+        let (p, s) = graph::discovered_endpoints(&self.participant());
+        let others =
+            |v: Vec<graph::Endpoint>| v.into_iter().filter(|e| e.participant != own).collect();
+        graph::collect_topics(others(p), others(s))
+    }
+
+    /// The other participants that publish `ros_discovery_info`.
+    fn graph_participants(&self) -> std::collections::BTreeSet<ros2_client::Gid> {
+        let mut set = graph::graph_participants(&self.participant());
+        set.remove(&self.gid());
+        set
+    }
+
+    /// The topics once discovery has settled: polled until nothing changed for `settle` (and
+    /// at least `settle` has passed), at most `max`.
+    pub async fn settled_topics(&self, settle: Duration, max: Duration) -> Vec<TopicInfo> {
+        let start = tokio::time::Instant::now();
+        let mut last = self.topics();
+        let mut changed = start;
+        loop {
+            let now = tokio::time::Instant::now();
+            if now - changed >= settle || now - start >= max {
+                return last;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            let t = self.topics();
+            if t != last {
+                last = t;
+                changed = tokio::time::Instant::now();
+            }
+        }
+    }
+
+    /// The QoS `ros2 topic echo` would request for publishers offering `offered`: sensor-data
+    /// based, RELIABLE / TRANSIENT_LOCAL as adapted, KEEP_LAST `depth`.
+    pub fn subscription_qos(offered: Offered, depth: usize) -> QosProfile {
+        let q = QosProfile::publisher_default().history(qos::History::KeepLast { depth });
+        let q = if offered.reliable {
+            q.reliability_reliable(qos::WhenFull::DEFAULT)
+        } else {
+            q.reliability_best_effort()
+        };
+        q.durability(if offered.transient_local {
+            qos::Durability::TransientLocal
+        } else {
+            qos::Durability::Volatile
         })
+    }
+
+    /// A subscription to ROS topic `topic` (fully qualified) of type `ros_type`
+    /// (`pkg/msg/Type`), decoded as `M`.
+    pub fn subscribe<M>(
+        &mut self,
+        topic: &str,
+        ros_type: &str,
+        qos: &QosProfile,
+    ) -> Result<Subscription<M>, NodeError>
+    where
+        M: serde::de::DeserializeOwned + 'static,
+    {
+        let (pkg, name) = match ros_type.split('/').collect::<Vec<_>>()[..] {
+            [pkg, "msg", name] | [pkg, name] => (pkg, name),
+            _ => {
+                return Err(NodeError::Dds(format!(
+                    "`{ros_type}` is not a message type name (pkg/msg/Type)"
+                )));
+            }
+        };
+        let topic_name = Name::parse(topic).map_err(dds("topic name"))?;
+        let t = self
+            .node
+            .create_topic(
+                &topic_name,
+                ros2_client::MessageTypeName::new(pkg, name),
+                qos,
+            )
+            .map_err(dds("topic"))?;
+        self.node
+            .create_subscription(&t, Some(qos.clone()))
+            .map_err(dds("subscription"))
+    }
+
+    /// Reads `ros_discovery_info` until every ROS participant discovered has sent its nodes
+    /// and nothing changed for `settle` (at least `settle` in all), at most `max`: the graph
+    /// `ros2 node list` shows. This tool's own node is left out.
+    pub async fn node_graph(
+        &mut self,
+        settle: Duration,
+        max: Duration,
+    ) -> Result<NodeGraph, NodeError> {
+        use futures::StreamExt;
+        // KEEP_ALL as the ROS graph cache: every participant's (latched) sample arrives on the
+        // one instance of this keyless topic.
+        let q = QosProfile::publisher_default()
+            .reliability_reliable(qos::WhenFull::DEFAULT)
+            .durability(qos::Durability::TransientLocal)
+            .history(qos::History::KeepAll);
+        let topic = self
+            .context
+            .create_topic(
+                ROS_DISCOVERY_TOPIC.to_string(),
+                ros2_client::MessageTypeName::new(ROS_DISCOVERY_TYPE.0, ROS_DISCOVERY_TYPE.1),
+                &q,
+            )
+            .map_err(dds("ros_discovery_info topic"))?;
+        let sub: Subscription<ParticipantEntitiesInfo> = self
+            .node
+            .create_subscription(&topic, Some(q))
+            .map_err(dds("ros_discovery_info subscription"))?;
+        let own = self.gid();
+        let mut stream = Box::pin(sub.async_stream());
+        let mut graph = NodeGraph::default();
+        let start = tokio::time::Instant::now();
+        let mut changed = start;
+        let mut alive = self.graph_participants();
+        loop {
+            let now = tokio::time::Instant::now();
+            let heard = graph.participants();
+            let complete = alive.iter().all(|g| heard.contains(g));
+            if (complete && now - changed >= settle) || now - start >= max {
+                break;
+            }
+            let tick = tokio::time::sleep(Duration::from_millis(100));
+            tokio::select! {
+                m = stream.next() => match m {
+                    Some(Ok((info, _))) => {
+                        if info.gid != own && graph.update(info) {
+                            changed = tokio::time::Instant::now();
+                        }
+                    }
+                    Some(Err(e)) => log::warn!("ros_discovery_info: {e:?}"),
+                    None => break,
+                },
+                _ = tick => {}
+            }
+            let now_alive = self.graph_participants();
+            if now_alive != alive {
+                alive = now_alive;
+                changed = tokio::time::Instant::now();
+            }
+        }
+        graph.retain(&alive);
+        Ok(graph)
     }
 
     fn qos() -> QosProfile {
