@@ -1,0 +1,297 @@
+//! Writer ↔ reader round trips, the rosbags reference bag, and broken bags.
+
+use std::path::Path;
+
+use turbine_interfaces::cdr::to_cdr;
+use turbine_interfaces::{Header, RosMessage, SampleEnergy, WindSample, schema_text};
+
+use crate::metadata::{MetadataVersion, OfferedQos};
+use crate::{Bag, BagError, BagOptions, BagWriter, RecordedRun};
+
+const QOS: OfferedQos = OfferedQos {
+    depth: Some(48),
+    reliable: true,
+    transient_local: true,
+};
+
+fn wind(i: u64, total: u64) -> WindSample {
+    WindSample {
+        header: Header::at(1_400_000_000.0 + 600.0 * i as f64),
+        sequence: i,
+        total,
+        valid: i != 2,
+        measured_speed: 5.0 + i as f64,
+        true_speed: 5.0 + i as f64,
+        duration: 600.0,
+    }
+}
+
+fn energy(i: u64, gamma: f64) -> SampleEnergy {
+    SampleEnergy {
+        header: Header::at(1_400_000_600.0 + 600.0 * i as f64),
+        sequence: i,
+        regime: if i == 2 { 0 } else { 2 },
+        valid: i != 2,
+        energy: if i == 2 { 0.0 } else { 3.6e8 * gamma },
+        duration: 600.0,
+        gamma,
+        control_steps: 0,
+        fast_forwarded: 0.0,
+        settled: true,
+    }
+}
+
+/// A small recorded "study": 5 wind samples, two turbines.
+fn write_study(dir: &Path, version: MetadataVersion) -> crate::BagMetadata {
+    let mut w = BagWriter::create(
+        dir,
+        BagOptions {
+            version,
+            custom_data: [(
+                crate::custom_keys::WIND_FILE.to_string(),
+                "w.csv".to_string(),
+            )]
+            .into(),
+            ..BagOptions::default()
+        },
+    )
+    .unwrap();
+    let wt = w
+        .add_topic(
+            "/wind",
+            &WindSample::full_name(),
+            &schema_text::<WindSample>(),
+            &[QOS],
+        )
+        .unwrap();
+    let topics: Vec<_> = ["/gamma_1_0", "/gamma_0_9"]
+        .iter()
+        .map(|ns| {
+            w.add_topic(
+                &format!("{ns}/sample_energy"),
+                &SampleEnergy::full_name(),
+                &schema_text::<SampleEnergy>(),
+                &[QOS],
+            )
+            .unwrap()
+        })
+        .collect();
+    for i in 0..5 {
+        let t = 1_700_000_000_000_000_000 + i * 1_000_000;
+        w.write(wt, t, t, &to_cdr(&wind(i, 5))).unwrap();
+        for (k, g) in [1.0, 0.9].into_iter().enumerate() {
+            w.write(topics[k], t + 10, t + 5, &to_cdr(&energy(i, g)))
+                .unwrap();
+        }
+    }
+    w.finish().unwrap()
+}
+
+#[test]
+fn round_trip_v9_and_v5() {
+    for version in [MetadataVersion::V9, MetadataVersion::V5] {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("run");
+        let meta = write_study(&dir, version);
+        assert_eq!(meta.message_count, 15);
+        assert!(dir.join("run_0.mcap").exists());
+        let bag = Bag::open(&dir).unwrap();
+        assert_eq!(bag.metadata().version, version.number());
+        assert_eq!(bag.metadata().topics.len(), 3);
+        assert_eq!(bag.metadata().topics[0].offered_qos, [QOS]);
+        assert_eq!(
+            bag.schema("turbine_msgs/msg/WindSample").unwrap(),
+            schema_text::<WindSample>()
+        );
+        let mut n = 0;
+        bag.for_each(|m| {
+            n += 1;
+            assert!(m.log_time_ns >= 1_700_000_000_000_000_000);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(n, 15);
+        let run = RecordedRun::read(&bag, None).unwrap();
+        assert_eq!(run.wind.len(), 5);
+        // Custom data survives metadata version 5 (in the MCAP record).
+        assert_eq!(run.wind_file.as_deref(), Some("w.csv"));
+        assert_eq!(run.turbines.len(), 2);
+        assert_eq!(run.turbines[0].name, "/gamma_1_0");
+        let books = run.books().unwrap();
+        assert_eq!(books[0].ledger().total_wh(), 4.0 * 1e5);
+        // The bare MCAP file reads too, topics from its channels.
+        let bare = Bag::open(&dir.join("run_0.mcap")).unwrap();
+        assert_eq!(bare.metadata().message_count, 15);
+    }
+}
+
+#[test]
+fn reads_the_bag_rosbags_wrote() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sample_bag");
+    let bag = Bag::open(&dir).unwrap();
+    let mut topics = Vec::new();
+    bag.for_each(|m| {
+        topics.push(m.topic.to_string());
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(topics.len(), 10);
+    assert!(
+        bag.schema("std_msgs/msg/Float64")
+            .unwrap()
+            .contains("float64 data")
+    );
+    // Not a study: a clear error.
+    let e = RecordedRun::read(&bag, None).unwrap_err().to_string();
+    assert!(e.contains("no turbine_msgs/msg/WindSample topic"), "{e}");
+}
+
+#[test]
+fn broken_bags_are_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("b");
+    write_study(&dir, MetadataVersion::V9);
+    let mcap = dir.join("b_0.mcap");
+    let bytes = std::fs::read(&mcap).unwrap();
+
+    // Truncated storage.
+    for cut in [bytes.len() / 2, bytes.len() - 10, 20, 3] {
+        std::fs::write(&mcap, &bytes[..cut]).unwrap();
+        let e = Bag::open(&dir)
+            .and_then(|b| b.for_each(|_| Ok(())))
+            .unwrap_err();
+        assert!(
+            matches!(e, BagError::Mcap { .. } | BagError::Unfinished(_)),
+            "cut {cut}: {e}"
+        );
+        assert!(e.to_string().contains("b_0.mcap"), "{e}");
+    }
+    std::fs::write(&mcap, &bytes).unwrap();
+
+    // Counts that disagree with metadata.yaml.
+    let yaml = dir.join("metadata.yaml");
+    let text = std::fs::read_to_string(&yaml).unwrap();
+    std::fs::write(
+        &yaml,
+        text.replacen("      message_count: 5", "      message_count: 6", 1),
+    )
+    .unwrap();
+    let e = Bag::open(&dir)
+        .unwrap()
+        .for_each(|_| Ok(()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("lists 6 messages on /wind, the storage holds 5"),
+        "{e}"
+    );
+
+    // No metadata.yaml: interrupted recording.
+    std::fs::remove_file(&yaml).unwrap();
+    let e = Bag::open(&dir).unwrap_err().to_string();
+    assert!(e.contains("no metadata.yaml"), "{e}");
+
+    // Not a bag at all.
+    let junk = tmp.path().join("junk.mcap");
+    std::fs::write(&junk, b"hello, not an mcap file at all").unwrap();
+    assert!(matches!(Bag::open(&junk), Err(BagError::Mcap { .. })));
+    assert!(matches!(
+        Bag::open(&tmp.path().join("absent")),
+        Err(BagError::Io { .. })
+    ));
+}
+
+#[test]
+fn writer_refuses_a_used_directory() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("x"), "x").unwrap();
+    assert!(matches!(
+        BagWriter::create(tmp.path(), BagOptions::default()),
+        Err(BagError::Exists(_))
+    ));
+}
+
+#[test]
+fn incomplete_recording_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("short");
+    let mut w = BagWriter::create(&dir, BagOptions::default()).unwrap();
+    let wt = w
+        .add_topic(
+            "/wind",
+            &WindSample::full_name(),
+            &schema_text::<WindSample>(),
+            &[QOS],
+        )
+        .unwrap();
+    let et = w
+        .add_topic(
+            "/sample_energy",
+            &SampleEnergy::full_name(),
+            &schema_text::<SampleEnergy>(),
+            &[QOS],
+        )
+        .unwrap();
+    for i in 0..3 {
+        w.write(wt, i, i, &to_cdr(&wind(i, 5))).unwrap();
+        w.write(et, i, i, &to_cdr(&energy(i, 1.0))).unwrap();
+    }
+    w.finish().unwrap();
+    let e = RecordedRun::read(&Bag::open(&dir).unwrap(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 of 5 wind samples recorded"), "{e}");
+}
+
+mod properties {
+    use std::collections::BTreeMap;
+
+    use proptest::prelude::*;
+    use turbine_interfaces::cdr::{from_cdr, to_cdr};
+    use turbine_interfaces::{Header, RosMessage, WindSample, schema_text};
+
+    use crate::metadata::MetadataVersion;
+    use crate::{Bag, BagOptions, BagWriter};
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// Whatever is written comes back: messages byte for byte and in order, custom data
+        /// (any text: quotes, newlines, unicode) through the YAML quoting.
+        #[test]
+        fn bags_round_trip(
+            speeds in prop::collection::vec((0.0f64..40.0, any::<bool>()), 1..40),
+            key in "[a-z._]{1,12}",
+            value in any::<String>(),
+            v5 in any::<bool>(),
+        ) {
+            let tmp = tempfile::tempdir().unwrap();
+            let dir = tmp.path().join("p");
+            let version = if v5 { MetadataVersion::V5 } else { MetadataVersion::V9 };
+            let custom = BTreeMap::from([(key.clone(), value.clone())]);
+            let mut w = BagWriter::create(&dir, BagOptions { version, custom_data: custom, ..BagOptions::default() }).unwrap();
+            let t = w.add_topic("/wind", &WindSample::full_name(), &schema_text::<WindSample>(), &[]).unwrap();
+            let msgs: Vec<WindSample> = speeds.iter().enumerate().map(|(i, &(v, ok))| WindSample {
+                header: Header::at(600.0 * i as f64),
+                sequence: i as u64,
+                total: speeds.len() as u64,
+                valid: ok,
+                measured_speed: v,
+                true_speed: v,
+                duration: 600.0,
+            }).collect();
+            for (i, m) in msgs.iter().enumerate() {
+                w.write(t, i as u64, i as u64, &to_cdr(m)).unwrap();
+            }
+            w.finish().unwrap();
+            let bag = Bag::open(&dir).unwrap();
+            prop_assert_eq!(bag.custom_data(&key), Some(value.as_str()));
+            let mut back = Vec::new();
+            bag.for_each(|m| {
+                back.push(from_cdr::<WindSample>(m.data, "w").unwrap());
+                Ok(())
+            }).unwrap();
+            prop_assert_eq!(back, msgs);
+        }
+    }
+}
