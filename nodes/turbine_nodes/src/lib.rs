@@ -27,6 +27,8 @@ pub mod topics {
     pub const STUDY_PROGRESS: &str = "study_progress";
     /// Simulated time.
     pub const CLOCK: &str = "/clock";
+    /// The bag recorder's acknowledgements to a plant (recorder → plant flow control).
+    pub const RECORD_ACK: &str = "record_ack";
 }
 
 /// Samples the replay may publish ahead of the slowest turbine's accountant (flow control; well
@@ -142,6 +144,24 @@ where
     F: FnOnce(RosArgs) -> Fut,
     Fut: Future<Output = anyhow::Result<()>>,
 {
+    run(body, true)
+}
+
+/// As [`run_node`], but Ctrl-C / SIGTERM are left to the body (the bag recorder finishes its
+/// bag on them and exits 0, as `ros2 bag record` does).
+pub fn run_node_handling_signals<F, Fut>(body: F) -> ExitCode
+where
+    F: FnOnce(RosArgs) -> Fut,
+    Fut: Future<Output = anyhow::Result<()>>,
+{
+    run(body, false)
+}
+
+fn run<F, Fut>(body: F, stop_on_interrupt: bool) -> ExitCode
+where
+    F: FnOnce(RosArgs) -> Fut,
+    Fut: Future<Output = anyhow::Result<()>>,
+{
     let args = match RosArgs::parse(std::env::args().skip(1)) {
         Ok(a) => a,
         Err(e) => {
@@ -162,9 +182,13 @@ where
         }
     };
     let result = runtime.block_on(async move {
-        let r = tokio::select! {
-            r = body(args) => r,
-            _ = tokio::signal::ctrl_c() => Err(anyhow::anyhow!("interrupted")),
+        let r = if stop_on_interrupt {
+            tokio::select! {
+                r = body(args) => r,
+                _ = tokio::signal::ctrl_c() => Err(anyhow::anyhow!("interrupted")),
+            }
+        } else {
+            body(args).await
         };
         if let Err(e) = &r {
             // Also on /rosout, for users who watch only that; give it a moment to leave.

@@ -9,23 +9,105 @@ use std::time::Duration;
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use turbine_core::control::{PitchMode, Regime, TorqueCommand};
+use turbine_core::parameter_struct;
 use turbine_core::plant::{GammaPlant, PlantParams, PlantState};
 use turbine_core::study::{LoopSettings, Method, SampleRun};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{
-    self as msg, GeneratorState, Header, SampleEnergy, StudyProgress, WindSample,
+    self as msg, GeneratorState, Header, RecorderProgress, SampleEnergy, StudyProgress, WindSample,
 };
 use turbine_nodes::{
     StudyParams, command_of, energy_qos, regime_code, run_node, step_qos, topics, wind_qos,
 };
 use turbine_ros::node::{RosNode, latched_qos};
 
+parameter_struct! {
+    /// Recording: flow control with a bag recorder.
+    pub struct RecordParams {
+        /// The bag a `bag_recorder` is writing of this study (set by launch's `record:=DIR`):
+        /// the plant then waits for the recorder's acknowledgements (`record_ack`) from the
+        /// start, keeping at most `record_window` generator states ahead, so the bag loses
+        /// nothing. Empty: it waits only once a recorder acknowledges (one that joined later).
+        record: String = String::new(),
+        /// Generator states the plant may publish ahead of the recorder (at least twice the
+        /// recorder's `ack_every`, well below the 64-sample reader cache).
+        record_window: i64 = 32,
+    }
+}
+
 fn main() -> ExitCode {
     run_node(plant_node)
 }
 
+/// Flow control with a bag recorder: while one acknowledges (from the start with `record` set,
+/// or from its first acknowledgement when it joins later), at most `window` states are
+/// published ahead of the last one it has in the bag.
+struct RecorderGate {
+    acks: std::pin::Pin<Box<dyn futures::Stream<Item = Result<RecorderProgress>>>>,
+    /// A recorder is acknowledging.
+    active: bool,
+    window: usize,
+}
+
+/// How long a plant waits for a silent recorder before it goes on without it (a recorder that
+/// was killed cannot say it stopped).
+const RECORDER_SILENCE: Duration = Duration::from_secs(10);
+
+impl RecorderGate {
+    fn take(&mut self, m: RecorderProgress, published: &std::cell::RefCell<VecDeque<(u64, u32)>>) {
+        let mut p = published.borrow_mut();
+        if m.recording {
+            self.active = true;
+            while p.front().is_some_and(|&s| s <= (m.sequence, m.step)) {
+                p.pop_front();
+            }
+        } else {
+            self.active = false;
+            p.clear();
+        }
+    }
+
+    /// Waits until one more state may be published.
+    async fn admit(
+        &mut self,
+        published: &std::cell::RefCell<VecDeque<(u64, u32)>>,
+        node: &RosNode,
+    ) -> Result<()> {
+        use futures::FutureExt;
+        // Acknowledgements that have come meanwhile (a recorder may have joined).
+        while let Some(m) = self.acks.next().now_or_never() {
+            let m = m.context("the recorder's acknowledgements ended")??;
+            self.take(m, published);
+        }
+        while self.active && published.borrow().len() >= self.window {
+            match tokio::time::timeout(RECORDER_SILENCE, self.acks.next()).await {
+                Ok(m) => {
+                    let m = m.context("the recorder's acknowledgements ended")??;
+                    self.take(m, published);
+                }
+                Err(_) => {
+                    node.info(&format!(
+                        "no acknowledgement from the recorder for {RECORDER_SILENCE:?}: going on without it"
+                    ));
+                    self.active = false;
+                }
+            }
+        }
+        if !self.active {
+            // Nobody waits for these: keep only what a recorder joining now could acknowledge.
+            let mut p = published.borrow_mut();
+            while p.len() >= self.window {
+                p.pop_front();
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The plant's outputs.
 struct Outputs {
+    /// Generator states published and not yet acknowledged by a recorder (flow control).
+    published: std::cell::RefCell<VecDeque<(u64, u32)>>,
     state: ros2_client::dds::Publisher<GeneratorState>,
     energy: ros2_client::dds::Publisher<SampleEnergy>,
     plant: GammaPlant,
@@ -48,6 +130,7 @@ impl Outputs {
         };
         let m_m = cmd.map_or(0.0, |c| self.plant.machine_torque(c.torque_ref));
         let lambda = turbine.tip_speed_ratio(s.generator_speed / turbine.params().gear_ratio, wind);
+        self.published.borrow_mut().push_back((seq, step));
         self.state
             .publish(GeneratorState {
                 header: Header::at(t),
@@ -117,16 +200,23 @@ struct Active {
 }
 
 async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
-    let (mut params, mut study, mut plant_params) = (
+    let (mut params, mut study, mut plant_params, mut recording) = (
         TurbineParams::default(),
         StudyParams::default(),
         PlantParams::default(),
+        RecordParams::default(),
     );
     let mut node = RosNode::start(
         "generator_plant",
         args,
-        &mut [&mut params, &mut study, &mut plant_params],
+        &mut [&mut params, &mut study, &mut plant_params, &mut recording],
     )?;
+    if recording.record_window < 2 {
+        bail!(
+            "parameter `record_window` must be >= 2, got {}",
+            recording.record_window
+        );
+    }
     study.validate()?;
     let method = study.method()?;
     let turbine = Turbine::new(params)?;
@@ -138,6 +228,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
         settings.fast_forward = false;
     }
     let out = Outputs {
+        published: std::cell::RefCell::new(VecDeque::new()),
         state: node.publisher::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?,
         energy: node.publisher::<SampleEnergy>(topics::SAMPLE_ENERGY, &energy_qos())?,
         plant: GammaPlant::new(turbine.clone(), gamma),
@@ -146,6 +237,27 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
     let cmd_sub = node.subscription::<msg::TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
+    // Always listening: a recorder may join a running study (`turbine record`).
+    let ack_sub = node.subscription::<RecorderProgress>(topics::RECORD_ACK, &latched_qos())?;
+    let acks = futures::stream::unfold(ack_sub, |sub| async move {
+        let m = sub
+            .async_take()
+            .await
+            .map(|(m, _)| m)
+            .map_err(|e| anyhow!("record_ack: {e:?}"));
+        Some((m, sub))
+    });
+    let mut gate = RecorderGate {
+        acks: Box::pin(acks),
+        active: !recording.record.is_empty(),
+        window: recording.record_window as usize,
+    };
+    if gate.active {
+        node.info(&format!(
+            "recorded into {}: keeping at most {} states ahead of the recorder",
+            recording.record, recording.record_window
+        ));
+    }
     node.info(&format!(
         "plant ready: gamma = {gamma}, lambda* = {:.4}, c*_P = {:.5}, method {}",
         op.lambda_star,
@@ -218,6 +330,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
                     bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated", w.sequence, expected_wind);
                 }
                 expected_wind += 1;
+                gate.admit(&out.published, &node).await?;
                 match method {
                     Method::SteadyState => {
                         // The equilibrium of this wind; the controller answers with its torque.
@@ -247,6 +360,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
             }
             c = cmds.next() => {
                 let (c, _) = c.context("command stream ended")?.map_err(|e| anyhow!("torque command: {e:?}"))?;
+                gate.admit(&out.published, &node).await?;
                 let cmd = command_of(&c).ok_or_else(|| anyhow!("torque command {}/{} has unknown regime {} or pitch mode {}", c.sequence, c.step, c.regime, c.pitch_mode))?;
                 match method {
                     Method::SteadyState => {
@@ -283,6 +397,7 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
                 }
             }
             _ = timer.tick(), if paced_dynamic => {
+                gate.admit(&out.published, &node).await?;
                 if let (Some(a), Some(st)) = (active.as_mut(), carried.as_mut()) {
                     // Real communication delay: the last command received is applied.
                     let cmd = latest_cmd.unwrap_or(TorqueCommand {

@@ -11,7 +11,7 @@ use turbine_core::TurbineParams;
 use turbine_core::parameter_struct;
 use turbine_interfaces::{Clock, Header, StudyProgress, Time, WindSample};
 use turbine_nodes::{MAX_WINDOW, StudyParams, WindParams, run_node, topics, wind_qos};
-use turbine_ros::node::{RosNode, data_qos, latched_qos};
+use turbine_ros::node::{RosNode, latched_qos};
 
 parameter_struct! {
     /// Replay settings.
@@ -49,7 +49,9 @@ async fn replay(args: turbine_ros::args::RosArgs) -> Result<()> {
     let series = wind.read()?;
     let window = settings.window as u64;
     let wind_pub = node.publisher::<WindSample>(topics::WIND, &wind_qos())?;
-    let clock_pub = node.publisher::<Clock>(topics::CLOCK, &data_qos(1))?;
+    // /clock like the wind (RELIABLE, TRANSIENT_LOCAL): a recorder that joins a moment late
+    // still gets every tick (subscribers asking for less, as ROS's BEST_EFFORT ones, match too).
+    let clock_pub = node.publisher::<Clock>(topics::CLOCK, &wind_qos())?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let total = series.len() as u64;
