@@ -2,6 +2,16 @@
 //! Each node is its own process, started with the command line `ros2 launch` would give it; its
 //! output is forwarded with a `[name]` prefix. The launch ends when every process has exited
 //! successfully, on Ctrl-C, or — with a non-zero exit naming it — when any process fails.
+//!
+//! Progress: when standard error is a terminal (and not `--quiet`), an indicatif progress line
+//! (spinner, simulated time, samples done/total with the percentage, rate and ETA; no drawn bar,
+//! so that it fits 80 columns) follows `turbine_msgs/msg/StudyProgress` (the accountant's
+//! latched `/study_progress`). Reading it makes the launcher one more DDS participant, so it
+//! joins only when the line is actually drawn: a launch from a script, a test or a pipe costs no
+//! participant (RustDDS finds about 12 per host over loopback, the paper study has 10). The
+//! launcher's own lines and the nodes' forwarded output are printed with the progress line
+//! suspended, so it never garbles them. The hidden `--progress=always` prints the same progress
+//! as plain lines on standard error when it is not a terminal.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
@@ -11,12 +21,179 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use turbine_ros::launch::{Executable, LaunchPlan, ProcessSpec, load, parse_launch_args};
 
+use crate::live::{Progress, ProgressEvent, progress_line, watch_study_progress};
+
 /// How long processes get to stop after SIGINT before they are killed.
 const GRACE: Duration = Duration::from_secs(3);
+/// Interval of the plain progress lines (`--progress=always` without a terminal).
+const PROGRESS_LINE_EVERY: Duration = Duration::from_secs(1);
+
+/// When to show the progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ProgressMode {
+    /// A bar when standard error is a terminal, else nothing.
+    Auto,
+    /// A bar on a terminal, else plain progress lines on standard error.
+    Always,
+    /// Never (as `--quiet`).
+    Never,
+}
+
+/// How to launch.
+pub struct Options {
+    /// Print the plan instead of running it.
+    pub dry_run: bool,
+    /// No progress display.
+    pub quiet: bool,
+    /// When to show the progress.
+    pub progress: ProgressMode,
+}
+
+/// Where the launcher's and the nodes' lines go: straight to stdout/stderr, or around the
+/// progress bar (suspended while a line is written, so that lines and bar never mix).
+#[derive(Clone, Default)]
+struct Console {
+    bar: Option<ProgressBar>,
+}
+
+impl Console {
+    fn write(&self, to_stderr: bool, line: &str) {
+        let write = || {
+            if to_stderr {
+                let _ = writeln!(std::io::stderr(), "{line}");
+            } else {
+                let _ = writeln!(std::io::stdout(), "{line}");
+            }
+        };
+        match &self.bar {
+            Some(bar) => bar.suspend(write),
+            None => write(),
+        }
+    }
+
+    fn out(&self, line: &str) {
+        self.write(false, line);
+    }
+
+    fn err(&self, line: &str) {
+        self.write(true, line);
+    }
+}
+
+/// The progress display, fed by the watcher thread.
+struct ProgressDisplay {
+    bar: Option<ProgressBar>,
+    started: Instant,
+    last_line: Option<Instant>,
+    last: Arc<std::sync::Mutex<Option<String>>>,
+    sim_time: Option<f64>,
+    first: Option<(u64, Duration)>,
+    /// Whether the line of the finished run was printed (plain lines).
+    printed_end: bool,
+}
+
+impl ProgressDisplay {
+    fn on(&mut self, event: ProgressEvent) {
+        match event {
+            ProgressEvent::Following(topic) => {
+                if let Some(bar) = &self.bar {
+                    bar.set_message(format!("following {topic}"));
+                }
+            }
+            ProgressEvent::Update {
+                done,
+                total,
+                sim_time,
+                complete,
+            } => {
+                self.sim_time = sim_time.or(self.sim_time);
+                let elapsed = self.started.elapsed();
+                let first = *self.first.get_or_insert((done, elapsed));
+                let line = progress_line(&Progress {
+                    done,
+                    total,
+                    sim_time: self.sim_time,
+                    elapsed,
+                    first: Some(first),
+                });
+                if let Ok(mut last) = self.last.lock() {
+                    *last = Some(line.clone());
+                }
+                match &self.bar {
+                    Some(bar) => {
+                        bar.set_length(total);
+                        bar.set_position(done);
+                        bar.set_message(line);
+                    }
+                    None => {
+                        let due = self
+                            .last_line
+                            .is_none_or(|t| t.elapsed() >= PROGRESS_LINE_EVERY);
+                        let end = complete || (total > 0 && done >= total);
+                        if due || (end && !self.printed_end) {
+                            self.printed_end |= end;
+                            self.last_line = Some(Instant::now());
+                            let _ = writeln!(std::io::stderr(), "[launch] progress: {line}");
+                        }
+                    }
+                }
+            }
+            ProgressEvent::Failed(e) => {
+                let line = format!("[launch] no progress display: {e}");
+                match &self.bar {
+                    Some(bar) => {
+                        bar.suspend(|| eprintln!("{line}"));
+                        bar.finish_and_clear();
+                    }
+                    None => eprintln!("{line}"),
+                }
+            }
+        }
+    }
+}
+
+/// Starts the progress display if it is to be shown: returns the console to print through and
+/// the latest progress line (for the end of the run).
+fn start_progress(options: &Options) -> (Console, Option<Arc<std::sync::Mutex<Option<String>>>>) {
+    use std::io::IsTerminal;
+    let terminal = std::io::stderr().is_terminal();
+    let shown = !options.quiet
+        && match options.progress {
+            ProgressMode::Auto => terminal,
+            ProgressMode::Always => true,
+            ProgressMode::Never => false,
+        };
+    if !shown {
+        return (Console::default(), None);
+    }
+    let bar = terminal.then(|| {
+        let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+        // No drawn bar: the line (percentage included) fits 80 columns as it is.
+        if let Ok(style) = ProgressStyle::with_template("{spinner} {wide_msg}") {
+            bar.set_style(style);
+        }
+        bar.set_message("waiting for the study progress (turbine_msgs/msg/StudyProgress)");
+        bar.enable_steady_tick(Duration::from_millis(200));
+        bar
+    });
+    let last = Arc::new(std::sync::Mutex::new(None));
+    let mut display = ProgressDisplay {
+        bar: bar.clone(),
+        started: Instant::now(),
+        last_line: None,
+        last: last.clone(),
+        sim_time: None,
+        first: None,
+        printed_end: false,
+    };
+    watch_study_progress(move |e| display.on(e));
+    (Console { bar }, Some(last))
+}
 
 /// Resolves `$(find-pkg-share pkg)` from `AMENT_PREFIX_PATH` (`<prefix>/share/<pkg>`), as
 /// ament does.
@@ -29,7 +206,7 @@ fn find_pkg_share(pkg: &str) -> Option<PathBuf> {
 
 /// Finds a node's executable: a path, `<prefix>/lib/<pkg>/<exec>` on `AMENT_PREFIX_PATH`, the
 /// directory of this `turbine` binary (cargo's target directory), then `PATH`.
-fn find_executable(pkg: Option<&str>, exec: &str) -> Result<PathBuf> {
+pub(crate) fn find_executable(pkg: Option<&str>, exec: &str) -> Result<PathBuf> {
     if exec.contains('/') {
         return Ok(PathBuf::from(exec));
     }
@@ -65,20 +242,21 @@ struct Running {
     status: Option<ExitStatus>,
 }
 
-fn forward(reader: impl Read + Send + 'static, label: String, to_stderr: bool) {
+fn forward(reader: impl Read + Send + 'static, label: String, to_stderr: bool, console: Console) {
     std::thread::spawn(move || {
         for line in BufReader::new(reader).lines() {
             let Ok(line) = line else { break };
-            if to_stderr {
-                let _ = writeln!(std::io::stderr(), "[{label}] {line}");
-            } else {
-                let _ = writeln!(std::io::stdout(), "[{label}] {line}");
-            }
+            console.write(to_stderr, &format!("[{label}] {line}"));
         }
     });
 }
 
-fn start(spec: &ProcessSpec, params_dir: &Path, index: usize) -> Result<Running> {
+fn start(
+    spec: &ProcessSpec,
+    params_dir: &Path,
+    index: usize,
+    console: &Console,
+) -> Result<Running> {
     let (program, mut argv) = match &spec.executable {
         Executable::Node { pkg, exec } => {
             (find_executable(pkg.as_deref(), exec)?, spec.args.clone())
@@ -103,18 +281,18 @@ fn start(spec: &ProcessSpec, params_dir: &Path, index: usize) -> Result<Running>
         .spawn()
         .with_context(|| format!("starting `{}` ({})", spec.label, program.display()))?;
     if let Some(out) = child.stdout.take() {
-        forward(out, spec.label.clone(), false);
+        forward(out, spec.label.clone(), false, console.clone());
     }
     if let Some(err) = child.stderr.take() {
-        forward(err, spec.label.clone(), true);
+        forward(err, spec.label.clone(), true, console.clone());
     }
-    println!(
+    console.out(&format!(
         "[launch] started {} (pid {}): {} {}",
         spec.label,
         child.id(),
         program.display(),
         argv.join(" ")
-    );
+    ));
     Ok(Running {
         label: spec.label.clone(),
         child,
@@ -164,12 +342,12 @@ pub fn plan(file: &Path, args: &[String]) -> Result<LaunchPlan> {
 }
 
 /// Runs a launch file to the end.
-pub fn run(file: &Path, args: &[String], dry_run: bool) -> Result<()> {
+pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
     let plan = plan(file, args)?;
     if plan.processes.is_empty() {
         bail!("{}: nothing to launch", file.display());
     }
-    if dry_run {
+    if options.dry_run {
         for (i, p) in plan.processes.iter().enumerate() {
             let yaml = p.params_yaml();
             let argv = p.ros_arguments(yaml.as_ref().map(|_| Path::new("<params>")));
@@ -199,9 +377,28 @@ pub fn run(file: &Path, args: &[String], dry_run: bool) -> Result<()> {
         .prefix("turbine_launch_")
         .tempdir()
         .context("creating a directory for the launch parameters")?;
+    let (console, last_progress) = start_progress(options);
+    let result = supervise(&plan, params_dir.path(), &interrupted, &console);
+    if let Some(bar) = &console.bar {
+        bar.finish_and_clear();
+        // The bar is gone; its last state stays on the terminal.
+        if let Some(line) = last_progress.and_then(|l| l.lock().ok().and_then(|l| l.clone())) {
+            eprintln!("[launch] progress: {line}");
+        }
+    }
+    result
+}
+
+/// Starts every process and watches them to the end.
+fn supervise(
+    plan: &LaunchPlan,
+    params_dir: &Path,
+    interrupted: &AtomicBool,
+    console: &Console,
+) -> Result<()> {
     let mut running: Vec<Running> = Vec::new();
     for (i, spec) in plan.processes.iter().enumerate() {
-        match start(spec, params_dir.path(), i) {
+        match start(spec, params_dir, i, console) {
             Ok(r) => running.push(r),
             Err(e) => {
                 stop_all(&mut running);
@@ -211,7 +408,7 @@ pub fn run(file: &Path, args: &[String], dry_run: bool) -> Result<()> {
     }
     loop {
         if interrupted.load(Ordering::SeqCst) {
-            eprintln!("[launch] interrupted: stopping every process");
+            console.err("[launch] interrupted: stopping every process");
             stop_all(&mut running);
             bail!("interrupted");
         }
@@ -229,20 +426,23 @@ pub fn run(file: &Path, args: &[String], dry_run: bool) -> Result<()> {
             running[i].status = Some(status);
             if !status.success() {
                 let label = running[i].label.clone();
-                eprintln!(
+                console.err(&format!(
                     "[launch] process {label} died ({}): stopping the others",
                     describe(&status)
-                );
+                ));
                 stop_all(&mut running);
                 bail!(
                     "process {label} died ({}); the run is incomplete",
                     describe(&status)
                 );
             }
-            println!("[launch] {} finished", running[i].label);
+            console.out(&format!("[launch] {} finished", running[i].label));
         }
         if running.iter().all(|r| r.status.is_some()) {
-            println!("[launch] all {} processes finished", running.len());
+            console.out(&format!(
+                "[launch] all {} processes finished",
+                running.len()
+            ));
             return Ok(());
         }
         std::thread::sleep(Duration::from_millis(20));

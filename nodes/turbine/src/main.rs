@@ -3,7 +3,9 @@
 //! A thin command line over `turbine_core`: it parses flags, loads files, calls the core and
 //! prints.
 
+mod bag_cmd;
 mod launch_cmd;
+mod live;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -41,6 +43,16 @@ enum Command {
     /// A running node's parameters, through its parameter services (like `ros2 param`).
     #[command(subcommand)]
     Param(ParamCommand),
+    /// The ROS topics in the graph with their types (like `ros2 topic list -t`).
+    Topics(live::TopicsArgs),
+    /// The ROS nodes in the graph (like `ros2 node list`).
+    Nodes(live::NodesArgs),
+    /// Print a topic's messages as YAML documents or CSV lines (like `ros2 topic echo`).
+    Echo(live::EchoArgs),
+    /// Record topics into a rosbag2 bag, metadata.yaml + MCAP (like `ros2 bag record`).
+    Record(bag_cmd::RecordArgs),
+    /// Recompute Table II from a recorded bag; figures (PNG, SVG), JSON and CSV on request.
+    Report(Box<bag_cmd::ReportArgs>),
 }
 
 #[derive(Subcommand)]
@@ -76,6 +88,14 @@ struct LaunchArgs {
     /// Print the processes and their command lines instead of starting them.
     #[arg(long)]
     dry_run: bool,
+    /// No progress line. (It follows /study_progress, is drawn only when standard error is a
+    /// terminal, and makes the launcher one more DDS participant.)
+    #[arg(long, short)]
+    quiet: bool,
+    /// Progress display: `auto` (a bar when standard error is a terminal), `always` (plain
+    /// progress lines when it is not), `never`.
+    #[arg(long, value_enum, default_value = "auto", hide = true)]
+    progress: launch_cmd::ProgressMode,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -147,11 +167,30 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Study(args) => study(*args),
         Command::Params => {
-            print!("{}", params_yaml(&TurbineParams::default()));
+            print!(
+                "{}",
+                turbine_core::params_file::to_params_file(&TurbineParams::default())
+            );
             Ok(())
         }
-        Command::Launch(a) => launch_cmd::run(&a.file, &a.args, a.dry_run),
+        Command::Launch(a) => launch_cmd::run(
+            &a.file,
+            &a.args,
+            &launch_cmd::Options {
+                dry_run: a.dry_run,
+                quiet: a.quiet,
+                progress: a.progress,
+            },
+        ),
         Command::Param(p) => param(p),
+        Command::Topics(a) => live::topics(&a),
+        Command::Nodes(a) => live::nodes(&a),
+        Command::Echo(a) => live::echo(&a),
+        Command::Record(a) => match bag_cmd::record(&a) {
+            Ok(code) => return code,
+            Err(e) => Err(e),
+        },
+        Command::Report(a) => bag_cmd::report(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -305,23 +344,4 @@ fn param(cmd: ParamCommand) -> Result<()> {
         }
         Ok(())
     })
-}
-
-/// The parameters as a documented ROS 2 parameters file.
-fn params_yaml(params: &TurbineParams) -> String {
-    let mut s = String::from(
-        "# turbine-gamma model parameters (defaults reproduce the paper).\n/**:\n  ros__parameters:\n",
-    );
-    for d in params.descriptors() {
-        for line in d.description.lines() {
-            s.push_str(&format!("    # {}\n", line.trim()));
-        }
-        let value = match &d.value {
-            turbine_core::params::ParamValue::String(v) => format!("\"{v}\""),
-            turbine_core::params::ParamValue::Double(v) => format!("{v:?}"),
-            other => other.to_string(),
-        };
-        s.push_str(&format!("    {}: {}\n", d.name, value));
-    }
-    s
 }
