@@ -5,6 +5,7 @@ launch:
 - arg: {name: method, default: "steady-state"}
 - arg: {name: speedup, default: "0"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- arg: {name: record, default: "", description: "bag being recorded of the study (the plant then waits for the recorder)"}
 - node:
     pkg: turbine_nodes
     exec: regime_controller
@@ -29,6 +30,7 @@ launch:
     - {name: gamma, value: "$(var gamma)"}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}
+    - {name: record, value: "$(var record)"}
     remap:
     - {from: wind, to: /wind}
     - {from: study_progress, to: /study_progress}

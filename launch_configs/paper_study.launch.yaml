@@ -3,6 +3,7 @@
 # 12 per host over loopback), losses against the gamma = 1 turbine.
 #   ros2 launch launch_configs/paper_study.launch.yaml report:=study.json
 #   turbine launch launch_configs/paper_study.launch.yaml method:=dynamic report:=study.json
+#   turbine launch launch_configs/paper_study.launch.yaml foxglove:=true speedup:=600   # live view in Foxglove (an 11th process)
 launch:
 - arg: {name: wind, default: "", description: "wind CSV; empty: the bundled La Haute Borne 2014 year"}
 - arg: {name: method, default: "steady-state", description: "steady-state | dynamic"}
@@ -10,6 +11,10 @@ launch:
 - arg: {name: speedup, default: "0", description: "0: lockstep (deterministic); N > 0: paced at N x real time"}
 - arg: {name: max_samples, default: "0", description: "replay only the first N rows (0: all)"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- arg: {name: record, default: "", description: "bag directory: record the study (rosbag2, MCAP) losing nothing; empty: no recording"}
+- arg: {name: record_version, default: "9", description: "metadata.yaml version of the bag: 9 (Jazzy and later) or 5 (Humble)"}
+- arg: {name: foxglove, default: "false", description: "true: serve the topics to Foxglove (WebSocket, foxglove.sdk.v1) for a live view"}
+- arg: {name: foxglove_port, default: "8765", description: "TCP port of the Foxglove WebSocket server (on 127.0.0.1)"}
 - node:
     pkg: turbine_nodes
     exec: wind_replay
@@ -35,27 +40,51 @@ launch:
     - {name: speedup, value: "$(var speedup)"}
     - {name: max_samples, value: "$(var max_samples)"}
     - {name: report, value: "$(var report)"}
+- node:
+    pkg: turbine_nodes
+    exec: foxglove_bridge
+    name: foxglove_bridge
+    output: screen
+    if: "$(var foxglove)"
+    param:
+    - {name: turbines, value: ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"]}
+    - {name: port, value: "$(var foxglove_port)"}
+- node:
+    pkg: turbine_nodes
+    exec: bag_recorder
+    name: bag_recorder
+    output: screen
+    if: "$(eval \"'$(var record)' != ''\")"
+    param:
+    - {from: "$(var params_file)"}
+    - {name: use_sim_time, value: true}
+    - {name: output, value: "$(var record)"}
+    - {name: storage_version, value: "$(var record_version)"}
+    - {name: turbines, value: ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"]}
+    - {name: wind_file, value: "$(var wind)"}
+    - {name: method, value: "$(var method)"}
+    - {name: speedup, value: "$(var speedup)"}
 - group:
     children:
     - push-ros-namespace: {namespace: gamma_1_0}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+        arg: [{name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     children:
     - push-ros-namespace: {namespace: gamma_0_9}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+        arg: [{name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     children:
     - push-ros-namespace: {namespace: gamma_0_8}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+        arg: [{name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     children:
     - push-ros-namespace: {namespace: gamma_0_7}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}]
+        arg: [{name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]

@@ -12,6 +12,10 @@ launch:
 - arg: {name: max_samples, default: "0", description: "replay only the first N rows (0: all)"}
 - arg: {name: namespace, default: "turbine"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- arg: {name: record, default: "", description: "bag directory: record the study (rosbag2, MCAP) losing nothing; empty: no recording"}
+- arg: {name: record_version, default: "9", description: "metadata.yaml version of the bag: 9 (Jazzy and later) or 5 (Humble)"}
+- arg: {name: foxglove, default: "false", description: "true: serve the topics to Foxglove (WebSocket, foxglove.sdk.v1) for a live view"}
+- arg: {name: foxglove_port, default: "8765", description: "TCP port of the Foxglove WebSocket server (on 127.0.0.1)"}
 - group:
     children:
     - push-ros-namespace: {namespace: "$(var namespace)"}
@@ -47,6 +51,7 @@ launch:
         - {name: gamma, value: "$(var gamma)"}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}
+        - {name: record, value: "$(var record)"}
     - node:
         pkg: turbine_nodes
         exec: energy_accountant
@@ -60,3 +65,25 @@ launch:
         - {name: speedup, value: "$(var speedup)"}
         - {name: max_samples, value: "$(var max_samples)"}
         - {name: report, value: "$(var report)"}
+    - node:
+        pkg: turbine_nodes
+        exec: bag_recorder
+        name: bag_recorder
+        output: screen
+        if: "$(eval \"'$(var record)' != ''\")"
+        param:
+        - {from: "$(var params_file)"}
+        - {name: use_sim_time, value: true}
+        - {name: output, value: "$(var record)"}
+        - {name: storage_version, value: "$(var record_version)"}
+        - {name: wind_file, value: "$(var wind)"}
+        - {name: method, value: "$(var method)"}
+        - {name: speedup, value: "$(var speedup)"}
+    - node:
+        pkg: turbine_nodes
+        exec: foxglove_bridge
+        name: foxglove_bridge
+        output: screen
+        if: "$(var foxglove)"
+        param:
+        - {name: port, value: "$(var foxglove_port)"}

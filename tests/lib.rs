@@ -12,6 +12,66 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
+/// Cargo's target directory (`CARGO_TARGET_DIR` or `target/`).
+pub fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target"))
+}
+
+/// Runs `scripts/setup-test-deps` (once per test process: the Python peers and readers from
+/// PyPI) and returns the venv's python.
+pub fn python() -> &'static Path {
+    static PY: OnceLock<PathBuf> = OnceLock::new();
+    PY.get_or_init(|| {
+        let script = workspace_root().join("scripts").join("setup-test-deps");
+        let out = Command::new("bash")
+            .arg(&script)
+            .current_dir(workspace_root())
+            .output()
+            .expect("bash runs");
+        assert!(
+            out.status.success(),
+            "{} failed:\n{}{}",
+            script.display(),
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let py = target_dir().join("pyenv").join("bin").join("python");
+        assert!(py.exists(), "{} missing after setup", py.display());
+        py
+    })
+}
+
+/// Path of a launch file of `launch_configs/`, as text for a command line.
+pub fn launch_file(name: &str) -> String {
+    workspace_root()
+        .join("launch_configs")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// Reads a child's stdout and stderr to the end on threads of their own (a launcher forwards
+/// every node's output: undrained, a full pipe would stall it); join the handles for the text.
+pub fn drain_output(
+    child: &mut std::process::Child,
+) -> (
+    std::thread::JoinHandle<String>,
+    std::thread::JoinHandle<String>,
+) {
+    fn read(r: Option<impl std::io::Read + Send + 'static>) -> std::thread::JoinHandle<String> {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            if let Some(mut r) = r {
+                let _ = r.read_to_string(&mut s);
+            }
+            s
+        })
+    }
+    (read(child.stdout.take()), read(child.stderr.take()))
+}
+
 /// Path of a bundled data file.
 pub fn data_file(name: &str) -> PathBuf {
     workspace_root().join("data").join(name)

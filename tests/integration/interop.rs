@@ -22,7 +22,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use turbine_tests::{data_file, workspace_root};
+use turbine_tests::{data_file, python, target_dir, workspace_root};
 
 /// The namespace of the turbine in these tests.
 const NS: &str = "/t";
@@ -42,12 +42,6 @@ const FAULT_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the accountant must go on waiting, without a report, once the others have stopped.
 const STUCK_FOR: Duration = Duration::from_secs(2);
 
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace_root().join("target"))
-}
-
 /// Builds the node binaries (once per test process) and returns the directory holding them.
 fn nodes_bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
@@ -60,29 +54,6 @@ fn nodes_bin_dir() -> &'static Path {
             .expect("cargo runs");
         assert!(status.success(), "building the node binaries failed");
         target_dir().join("debug")
-    })
-}
-
-/// Runs `scripts/setup-test-deps` (once per test process) and returns the venv's python.
-fn python() -> &'static Path {
-    static PY: OnceLock<PathBuf> = OnceLock::new();
-    PY.get_or_init(|| {
-        let script = workspace_root().join("scripts").join("setup-test-deps");
-        let out = Command::new("bash")
-            .arg(&script)
-            .current_dir(workspace_root())
-            .output()
-            .expect("bash runs");
-        assert!(
-            out.status.success(),
-            "{} failed:\n{}{}",
-            script.display(),
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let py = target_dir().join("pyenv").join("bin").join("python");
-        assert!(py.exists(), "{} missing after setup", py.display());
-        py
     })
 }
 

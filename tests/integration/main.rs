@@ -2,6 +2,9 @@
 //! DDS, and interop with a DDS nobody here wrote (Cyclone DDS from PyPI).
 
 mod bad_input;
+mod bags;
+mod foxglove;
 mod interop;
+mod live;
 mod nodes;
 mod study;

@@ -7,21 +7,13 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_results_match, bin_dir, command, head_of, stderr, stdout, wait_timeout,
-    workspace_root,
+    KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, stderr, stdout,
+    wait_timeout,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
 /// January 2014: 31 days of 10-min rows.
 const MONTH: usize = 4464;
-
-fn launch_file(name: &str) -> String {
-    workspace_root()
-        .join("launch_configs")
-        .join(name)
-        .display()
-        .to_string()
-}
 
 /// Runs `turbine launch FILE args…` on its own domain; returns the report.
 fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value {
