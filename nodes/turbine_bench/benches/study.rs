@@ -1,6 +1,6 @@
 //! Benchmarks of the in-process study on the bundled La Haute Borne 2014 year.
 //!
-//! `cargo bench -p turbine_core --bench study`
+//! `cargo bench -p turbine_bench --bench study`
 
 use criterion::{Criterion, criterion_main};
 use turbine_core::wind::{ReadOptions, Series};
