@@ -17,12 +17,11 @@ use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::OnceLock;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use turbine_tests::{data_file, python, target_dir, workspace_root};
+use turbine_tests::{bin_dir, data_file, python, workspace_root};
 
 /// The namespace of the turbine in these tests.
 const NS: &str = "/t";
@@ -41,21 +40,6 @@ const NODES_EXIT_TIMEOUT: Duration = Duration::from_secs(30);
 const FAULT_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long the accountant must go on waiting, without a report, once the others have stopped.
 const STUCK_FOR: Duration = Duration::from_secs(2);
-
-/// Builds the node binaries (once per test process) and returns the directory holding them.
-fn nodes_bin_dir() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .current_dir(workspace_root())
-            .args(["build", "--quiet", "-p", "turbine_nodes", "--bins"])
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the node binaries failed");
-        target_dir().join("debug")
-    })
-}
 
 fn peer_script() -> PathBuf {
     workspace_root()
@@ -113,7 +97,7 @@ impl Procs {
 
     /// Starts a node binary with `--ros-args -r __ns:=/t` and `-p` parameters.
     fn node(&mut self, bin: &str, params: &[(&str, String)]) {
-        let mut c = self.command(bin, &nodes_bin_dir().join(bin));
+        let mut c = self.command(bin, &bin_dir().join(bin));
         let out = File::create(self.dir.join(format!("{bin}.out"))).expect("out file");
         c.stdout(out)
             .args(["--ros-args", "-r"])
@@ -427,7 +411,7 @@ fn cyclone_observes_the_four_nodes() {
     let started = Instant::now();
     let (domain, start, n, method) = (61, 5000, 500, "steady-state");
     let py = python();
-    let bins = nodes_bin_dir();
+    let bins = bin_dir();
     assert!(py.exists() && bins.exists());
     let tmp = tempfile::tempdir().expect("a temp dir");
     let wind = write_rows(tmp.path(), start, n);
@@ -524,7 +508,7 @@ fn cyclone_replays_the_wind(domain: u16, method: &str, peer_first: bool) {
     let started = Instant::now();
     let (start, n) = (5200, 300);
     let py = python();
-    let bins = nodes_bin_dir();
+    let bins = bin_dir();
     assert!(py.exists() && bins.exists());
     let tmp = tempfile::tempdir().expect("a temp dir");
     let wind = write_rows(tmp.path(), start, n);
@@ -632,7 +616,7 @@ fn cyclone_replay_fault(domain: u16, fault: &str, seq: u64, got: u64, want: u64)
     let started = Instant::now();
     let (start, n, method) = (5200, 100, "steady-state");
     let py = python();
-    let bins = nodes_bin_dir();
+    let bins = bin_dir();
     assert!(py.exists() && bins.exists());
     let tmp = tempfile::tempdir().expect("a temp dir");
     let wind = write_rows(tmp.path(), start, n);
@@ -785,7 +769,7 @@ fn cyclone_sees_the_ros_graph() {
     let started = Instant::now();
     let (domain, start, n, method) = (66, 5000, 100, "steady-state");
     let py = python();
-    let bins = nodes_bin_dir();
+    let bins = bin_dir();
     assert!(py.exists() && bins.exists());
     let tmp = tempfile::tempdir().expect("a temp dir");
     let wind = write_rows(tmp.path(), start, n);
