@@ -602,7 +602,9 @@ pub fn loss_shares(r: &GammaResult) -> (Option<f64>, Option<f64>) {
     }
 }
 
-fn group_thousands(x: f64) -> String {
+/// A number rounded to a whole and grouped by thousands with spaces, as Table II prints money:
+/// `729 760`, `-1 234 567`.
+pub fn group_thousands(x: f64) -> String {
     let n = x.round() as i64;
     let digits = n.unsigned_abs().to_string();
     let mut out = String::new();

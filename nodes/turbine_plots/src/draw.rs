@@ -708,19 +708,11 @@ pub(crate) fn euros(x: f64) -> String {
     if !x.is_finite() {
         return "n/a".to_string();
     }
-    let n = x.round() as i64;
-    let digits = n.unsigned_abs().to_string();
-    let mut out = String::new();
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(' ');
-        }
-        out.push(c);
-    }
-    if n < 0 {
-        format!("−{out} €")
-    } else {
-        format!("{out} €")
+    // Table II's grouping, with a typographic minus for the figures.
+    let grouped = turbine_core::report::group_thousands(x);
+    match grouped.strip_prefix('-') {
+        Some(digits) => format!("−{digits} €"),
+        None => format!("{grouped} €"),
     }
 }
 
