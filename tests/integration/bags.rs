@@ -306,6 +306,12 @@ fn reports_of_bags_that_are_no_study_are_clear_errors() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "clap usage error");
+    // Nothing asked for: said before any bag is read.
+    let o = command("turbine")
+        .args(["report", "no_such_bag", "--quiet"])
+        .output()
+        .unwrap();
+    assert_fails_with(&o, "nothing to do: --quiet without --json, --csv or --out");
 }
 
 #[test]

@@ -119,6 +119,9 @@ fn write_out(path: &Path, text: &[u8]) -> Result<()> {
 
 /// Reads the bag, recomputes the study and writes what was asked.
 pub fn report(a: &ReportArgs) -> Result<()> {
+    if a.json.is_none() && a.csv.is_none() && a.out.is_none() && a.quiet {
+        bail!("nothing to do: --quiet without --json, --csv or --out");
+    }
     let bag = Bag::open(&a.bag)?;
     let overrides = a.params_file.as_deref().map(ParamsFile::read).transpose()?;
     let run = RecordedRun::read(&bag, overrides.as_ref())?;
@@ -148,7 +151,6 @@ pub fn report(a: &ReportArgs) -> Result<()> {
         write_out(path, &buf)?;
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let turbine = run.turbine()?;
         let series = run_series(&run);
         let files = turbine_plots::render_all(&report, &turbine, Some(&series), dir, a.size)?;
@@ -157,9 +159,6 @@ pub fn report(a: &ReportArgs) -> Result<()> {
                 eprintln!("wrote {}", f.display());
             }
         }
-    }
-    if a.json.is_none() && a.csv.is_none() && a.out.is_none() && a.quiet {
-        bail!("nothing to do: --quiet without --json, --csv or --out");
     }
     Ok(())
 }

@@ -299,7 +299,7 @@ impl RecordedRun {
             path: self.bag.clone(),
             what,
         };
-        let turbine = Turbine::new(self.params.clone()).map_err(|e| run_err(e.to_string()))?;
+        let turbine = self.turbine()?;
         let series = self.series();
         let books = self.books()?;
         let (study, source) = study_of_books(&turbine, &series, self.method, &books)

@@ -44,6 +44,8 @@ struct Topic {
 pub struct BagWriter {
     dir: PathBuf,
     file_name: String,
+    /// `dir/file_name`, for error messages (kept: `write` must not build it per message).
+    mcap_path: PathBuf,
     mcap: mcap::Writer<BufWriter<File>>,
     options: BagOptions,
     topics: Vec<Topic>,
@@ -89,6 +91,7 @@ impl BagWriter {
         Ok(BagWriter {
             dir: dir.to_path_buf(),
             file_name,
+            mcap_path: path,
             mcap,
             options,
             topics: Vec::new(),
@@ -97,10 +100,6 @@ impl BagWriter {
             last_ns: 0,
             count: 0,
         })
-    }
-
-    fn mcap_path(&self) -> PathBuf {
-        self.dir.join(&self.file_name)
     }
 
     /// Adds topic `name` of type `type_name` (`pkg/msg/Type`) whose `ros2msg` schema is `schema`
@@ -122,14 +121,13 @@ impl BagWriter {
             }
             return Ok(TopicId(i));
         }
-        let path = self.mcap_path();
         let schema_id = match self.schemas.get(type_name) {
             Some(&id) => id,
             None => {
                 let id = self
                     .mcap
                     .add_schema(type_name, "ros2msg", schema.as_bytes())
-                    .map_err(|e| BagError::mcap(&path, e))?;
+                    .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
                 self.schemas.insert(type_name.to_string(), id);
                 id
             }
@@ -141,7 +139,7 @@ impl BagWriter {
         let channel = self
             .mcap
             .add_channel(schema_id, name, "cdr", &metadata)
-            .map_err(|e| BagError::mcap(&path, e))?;
+            .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
         self.topics.push(Topic {
             record: TopicRecord {
                 name: name.into(),
@@ -165,7 +163,6 @@ impl BagWriter {
         publish_time_ns: u64,
         cdr: &[u8],
     ) -> Result<(), BagError> {
-        let path = self.mcap_path();
         let t = self
             .topics
             .get_mut(topic.0)
@@ -180,7 +177,7 @@ impl BagWriter {
                 },
                 cdr,
             )
-            .map_err(|e| BagError::mcap(&path, e))?;
+            .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
         t.record.message_count += 1;
         self.count += 1;
         self.first_ns = Some(self.first_ns.map_or(log_time_ns, |f| f.min(log_time_ns)));
@@ -223,7 +220,6 @@ impl BagWriter {
     /// Finishes the MCAP file (metadata record `rosbag2`, summary, footer) and writes
     /// `metadata.yaml`. Returns the metadata.
     pub fn finish(mut self) -> Result<BagMetadata, BagError> {
-        let path = self.mcap_path();
         let meta = self.metadata();
         let text = meta.to_yaml(self.options.version);
         // rosbag2_storage_mcap stores the metadata without its top-level key.
@@ -240,7 +236,7 @@ impl BagWriter {
                     ("ROS_DISTRO".to_string(), self.options.ros_distro.clone()),
                 ]),
             })
-            .map_err(|e| BagError::mcap(&path, e))?;
+            .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
         // Custom data also as an MCAP record of its own: metadata version 5 has no field for it.
         if !self.options.custom_data.is_empty() {
             self.mcap
@@ -248,9 +244,11 @@ impl BagWriter {
                     name: crate::recorded::CUSTOM_RECORD.into(),
                     metadata: self.options.custom_data.clone(),
                 })
-                .map_err(|e| BagError::mcap(&path, e))?;
+                .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
         }
-        self.mcap.finish().map_err(|e| BagError::mcap(&path, e))?;
+        self.mcap
+            .finish()
+            .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
         let yaml_path = self.dir.join("metadata.yaml");
         std::fs::write(&yaml_path, text).map_err(|e| BagError::Io {
             path: yaml_path.display().to_string(),

@@ -233,18 +233,13 @@ impl Series {
 
     /// The first `n` rows only (counts and gaps recomputed).
     pub fn truncated(&self, n: usize) -> Series {
-        let samples: Vec<Sample> = self.samples.iter().take(n).copied().collect();
-        let step_ms = (self.step_s * 1000.0).round() as i64;
-        Series {
-            path: self.path.clone(),
-            time_column: self.time_column.clone(),
-            value_column: self.value_column.clone(),
-            missing: samples.iter().filter(|s| s.value.is_none()).count(),
-            invalid: samples.iter().filter(|s| s.invalid).count(),
-            gaps: find_gaps(&samples, step_ms),
-            samples,
-            step_s: self.step_s,
-        }
+        Series::from_samples(
+            &self.path,
+            &self.time_column,
+            &self.value_column,
+            self.samples.iter().take(n).copied().collect(),
+            self.step_s,
+        )
     }
 
     /// A series from rows already read elsewhere (e.g. replayed and recorded in a bag): counts and
