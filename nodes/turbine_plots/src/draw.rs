@@ -721,30 +721,21 @@ pub(crate) fn file_name(path: &str) -> &str {
     path.rsplit(['/', '\\']).next().unwrap_or(path)
 }
 
-/// (year, month, day) of a day count since 1970-01-01 (proleptic Gregorian).
-pub(crate) fn civil_from_days(days: i64) -> (i64, u32, u32) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    (y, m, d)
+/// (year, month, day) of a day count since 1970-01-01 (chrono's proleptic Gregorian calendar,
+/// as the wind reader's time stamps); `None` beyond chrono's range (about ±262 000 years).
+pub(crate) fn civil_from_days(days: i64) -> Option<(i64, u32, u32)> {
+    use chrono::Datelike;
+    let date = chrono::DateTime::from_timestamp(days.checked_mul(86_400)?, 0)?.date_naive();
+    Some((i64::from(date.year()), date.month(), date.day()))
 }
 
-/// Days since 1970-01-01 of a date.
-pub(crate) fn days_from_civil(y: i64, m: u32, d: u32) -> i64 {
-    let y = if m <= 2 { y - 1 } else { y };
-    let era = y.div_euclid(400);
-    let yoe = y - era * 400;
-    let m = i64::from(m);
-    let mp = (m + 9) % 12;
-    let doy = (153 * mp + 2) / 5 + i64::from(d) - 1;
-    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    era * 146_097 + doe - 719_468
+/// Days since 1970-01-01 of a date; `None` if there is no such date.
+pub(crate) fn days_from_civil(y: i64, m: u32, d: u32) -> Option<i64> {
+    let date = chrono::NaiveDate::from_ymd_opt(i32::try_from(y).ok()?, m, d)?;
+    Some(
+        date.signed_duration_since(chrono::DateTime::UNIX_EPOCH.date_naive())
+            .num_days(),
+    )
 }
 
 const MONTHS: [&str; 12] = [
@@ -756,8 +747,10 @@ pub(crate) fn iso_date(unix_s: f64) -> String {
     if !unix_s.is_finite() {
         return "?".to_string();
     }
-    let (y, m, d) = civil_from_days((unix_s / 86_400.0).floor() as i64);
-    format!("{y:04}-{m:02}-{d:02}")
+    match civil_from_days((unix_s / 86_400.0).floor() as i64) {
+        Some((y, m, d)) => format!("{y:04}-{m:02}-{d:02}"),
+        None => "?".to_string(),
+    }
 }
 
 /// Tick positions (in days since `start_unix_s`) and their labels for a time axis of `span_days`.
@@ -771,12 +764,17 @@ pub(crate) fn time_ticks(start_unix_s: f64, span_days: f64) -> Vec<(f64, String)
     let inside = |x: f64| x >= -1e-9 && x <= span_days + 1e-9;
     let mut ticks = Vec::new();
     if span_days > 75.0 {
-        let (mut y, mut m, _) = civil_from_days(day0);
+        let Some((mut y, mut m, _)) = civil_from_days(day0) else {
+            return Vec::new();
+        };
         let months = (span_days / 30.4).ceil() as u32;
         let step = months.div_ceil(13).max(1);
         let mut first = true;
         for _ in 0..2000 {
-            let x = at(days_from_civil(y, m, 1));
+            let Some(first_of_month) = days_from_civil(y, m, 1) else {
+                break;
+            };
+            let x = at(first_of_month);
             if x > span_days + 1e-9 {
                 break;
             }
@@ -804,8 +802,9 @@ pub(crate) fn time_ticks(start_unix_s: f64, span_days: f64) -> Vec<(f64, String)
         let mut day = day0;
         while at(day) <= span_days + 1e-9 {
             let x = at(day);
-            if inside(x) {
-                let (y, m, d) = civil_from_days(day);
+            if inside(x)
+                && let Some((y, m, d)) = civil_from_days(day)
+            {
                 let label = if first || d == 1 && m == 1 {
                     format!("{d} {} {y}", MONTHS[(m - 1) as usize])
                 } else {
@@ -828,11 +827,11 @@ pub(crate) fn time_ticks(start_unix_s: f64, span_days: f64) -> Vec<(f64, String)
         while (h as f64 * 3600.0 - start_unix_s) / 86_400.0 <= span_days + 1e-9 {
             let x = (h as f64 * 3600.0 - start_unix_s) / 86_400.0;
             let hour = h.rem_euclid(24);
-            let label = if hour == 0 || h == h0 {
-                let (y, m, d) = civil_from_days(h.div_euclid(24));
-                format!("{d} {} {y} {hour:02}:00", MONTHS[(m - 1) as usize])
-            } else {
-                format!("{hour:02}:00")
+            let label = match civil_from_days(h.div_euclid(24)) {
+                Some((y, m, d)) if hour == 0 || h == h0 => {
+                    format!("{d} {} {y} {hour:02}:00", MONTHS[(m - 1) as usize])
+                }
+                _ => format!("{hour:02}:00"),
             };
             ticks.push((x, label));
             h += step;
@@ -913,10 +912,10 @@ mod tests {
     #[test]
     fn dates_round_trip() {
         for days in [-800_000i64, -1, 0, 16_071, 16_436, 19_000, 2_932_896] {
-            let (y, m, d) = civil_from_days(days);
-            assert_eq!(days_from_civil(y, m, d), days, "{y}-{m}-{d}");
+            let (y, m, d) = civil_from_days(days).unwrap();
+            assert_eq!(days_from_civil(y, m, d), Some(days), "{y}-{m}-{d}");
         }
-        assert_eq!(civil_from_days(16_071), (2014, 1, 1));
+        assert_eq!(civil_from_days(16_071), Some((2014, 1, 1)));
         assert_eq!(iso_date(1_388_534_400.0), "2014-01-01");
     }
 
