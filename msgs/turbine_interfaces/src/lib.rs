@@ -348,6 +348,12 @@ pub fn regime_code(index: usize) -> u8 {
     index as u8 + 1
 }
 
+/// 0-based regime index of a regime number in messages (the inverse of [`regime_code`]); `None`
+/// for 0, which no regime has.
+pub fn regime_index(code: u8) -> Option<usize> {
+    (code as usize).checked_sub(1)
+}
+
 /// The full `ros2msg` schema text of a message type: its definition followed by every
 /// dependency's, each after a line of 80 `=` and `MSG: pkg/Type` (the rosbag2 / MCAP convention).
 pub fn schema_text<M: RosMessage>() -> String {

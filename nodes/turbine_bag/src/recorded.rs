@@ -366,8 +366,7 @@ impl RecordedRun {
                 let s = by_seq.get(&wsample.sequence);
                 let regime = s
                     .filter(|s| s.valid)
-                    .and_then(|s| (s.regime as usize).checked_sub(1))
-                    .and_then(Regime::from_index)
+                    .and_then(|s| record_of(s).regime)
                     .map(|r| r.name().to_string())
                     .unwrap_or_default();
                 let num = |v: Option<f64>| v.map(|v| format!("{v}")).unwrap_or_default();
@@ -392,14 +391,13 @@ impl RecordedRun {
     }
 }
 
-/// A recorded energy message as the books take it.
+/// A `SampleEnergy` message as the books take it: the one conversion, used by the live energy
+/// accountant and by the analysis of a bag alike.
 pub fn record_of(s: &SampleEnergy) -> SampleRecord {
     SampleRecord {
         sequence: s.sequence,
         valid: s.valid,
-        regime: (s.regime as usize)
-            .checked_sub(1)
-            .and_then(Regime::from_index),
+        regime: turbine_interfaces::regime_index(s.regime).and_then(Regime::from_index),
         energy_j: s.energy,
         gamma: s.gamma,
         control_steps: u64::from(s.control_steps),

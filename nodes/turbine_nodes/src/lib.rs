@@ -29,6 +29,17 @@ pub mod topics {
     pub const CLOCK: &str = "/clock";
     /// The bag recorder's acknowledgements to a plant (recorder → plant flow control).
     pub const RECORD_ACK: &str = "record_ack";
+
+    /// Topic `topic` of the turbine in namespace `ns` (`/gamma_0_9`, `sample_energy` →
+    /// `/gamma_0_9/sample_energy`); an empty `ns` leaves `topic` as it is, so that a relative
+    /// name resolves in the node's own namespace.
+    pub fn of_turbine(ns: &str, topic: &str) -> String {
+        if ns.is_empty() {
+            topic.to_string()
+        } else {
+            format!("{}/{topic}", ns.trim_end_matches('/'))
+        }
+    }
 }
 
 /// Samples the replay may publish ahead of the slowest turbine's accountant (flow control; well
@@ -96,7 +107,7 @@ pub fn regime_code(r: Regime) -> u8 {
 
 /// Regime of a message code.
 pub fn regime_of(code: u8) -> Option<Regime> {
-    (code as usize).checked_sub(1).and_then(Regime::from_index)
+    msg::regime_index(code).and_then(Regime::from_index)
 }
 
 /// A core command as a message.

@@ -197,14 +197,6 @@ struct PlantAcks {
     announced: u64,
 }
 
-fn join(ns: &str, t: &str) -> String {
-    if ns.is_empty() || ns == "/" {
-        format!("/{t}")
-    } else {
-        format!("{}/{t}", ns.trim_end_matches('/'))
-    }
-}
-
 async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     let (mut model, mut study, mut wind, mut settings) = (
         TurbineParams::default(),
@@ -260,6 +252,9 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     )?;
 
     let own_ns = node.identity().namespace.clone();
+    // Fully qualified, as discovery names the topics this recorder compares with.
+    let identity = node.identity().clone();
+    let in_turbine = |ns: &str, t: &str| identity.expand(&topics::of_turbine(ns, t));
     let turbines: Vec<String> = if settings.turbines.is_empty() {
         vec![own_ns.clone()]
     } else {
@@ -268,13 +263,13 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     // The study's topics with the QoS their publishers offer.
     let mut study_topics: Vec<(String, String, QosProfile)> = vec![
         (
-            join(&own_ns, topics::WIND),
+            identity.expand(topics::WIND),
             WindSample::full_name(),
             wind_qos(),
         ),
         (topics::CLOCK.into(), Clock::full_name(), wind_qos()),
         (
-            join(&own_ns, topics::STUDY_PROGRESS),
+            identity.expand(topics::STUDY_PROGRESS),
             StudyProgress::full_name(),
             latched_qos(),
         ),
@@ -282,22 +277,22 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     for ns in &turbines {
         study_topics.extend([
             (
-                join(ns, topics::GENERATOR_STATE),
+                in_turbine(ns, topics::GENERATOR_STATE),
                 GeneratorState::full_name(),
                 step_qos(),
             ),
             (
-                join(ns, topics::TORQUE_COMMAND),
+                in_turbine(ns, topics::TORQUE_COMMAND),
                 TorqueCommand::full_name(),
                 step_qos(),
             ),
             (
-                join(ns, topics::SAMPLE_ENERGY),
+                in_turbine(ns, topics::SAMPLE_ENERGY),
                 SampleEnergy::full_name(),
                 energy_qos(),
             ),
             (
-                join(ns, topics::ENERGY),
+                in_turbine(ns, topics::ENERGY),
                 EnergyReport::full_name(),
                 data_qos(10),
             ),
@@ -353,13 +348,15 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
         if type_name == GeneratorState::full_name()
             && let Some(ns) = turbines
                 .iter()
-                .find(|ns| join(ns, topics::GENERATOR_STATE) == name)
+                .find(|ns| in_turbine(ns, topics::GENERATOR_STATE) == name)
         {
             plant = Some(plants.len());
             plants.push(PlantAcks {
                 turbine: ns.clone(),
-                publisher: node
-                    .publisher::<RecorderProgress>(&join(ns, topics::RECORD_ACK), &latched_qos())?,
+                publisher: node.publisher::<RecorderProgress>(
+                    &in_turbine(ns, topics::RECORD_ACK),
+                    &latched_qos(),
+                )?,
                 pending: VecDeque::new(),
                 last: (0, 0),
                 acked: 0,
@@ -414,7 +411,7 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .context("installing the SIGTERM handler")?;
     let mut losses: Vec<String> = Vec::new();
-    let wind_topic = join(&own_ns, topics::WIND);
+    let wind_topic = identity.expand(topics::WIND);
 
     let mut last_message = tokio::time::Instant::now();
     loop {
@@ -470,7 +467,7 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
                     let name = info.name.as_str();
                     // Already recorded, or this recorder's own acknowledgements.
                     if recorded.iter().any(|r| r.name == name)
-                        || turbines.iter().any(|ns| join(ns, topics::RECORD_ACK) == name)
+                        || turbines.iter().any(|ns| in_turbine(ns, topics::RECORD_ACK) == name)
                     {
                         continue;
                     }

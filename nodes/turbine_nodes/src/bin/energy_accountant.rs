@@ -8,13 +8,14 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use futures::stream::select_all;
-use turbine_core::books::{SampleRecord, TurbineBooks, study_of_books};
+use turbine_bag::recorded::record_of;
+use turbine_core::books::{TurbineBooks, study_of_books};
 use turbine_core::parameter_struct;
 use turbine_core::report::{Execution, Report};
 use turbine_core::study::Method;
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{EnergyReport, Header, SampleEnergy, StudyProgress};
-use turbine_nodes::{StudyParams, WindParams, energy_qos, regime_of, run_node, topics};
+use turbine_nodes::{StudyParams, WindParams, energy_qos, run_node, topics};
 use turbine_ros::node::{RosNode, latched_qos};
 
 parameter_struct! {
@@ -79,19 +80,13 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
     } else {
         settings.turbines.clone()
     };
-    let topic = |ns: &str, t: &str| {
-        if ns.is_empty() {
-            t.to_string()
-        } else {
-            format!("{}/{t}", ns.trim_end_matches('/'))
-        }
-    };
     let mut subs = Vec::new();
     let mut books = Vec::new();
     for ns in &names {
-        subs.push(
-            node.subscription::<SampleEnergy>(&topic(ns, topics::SAMPLE_ENERGY), &energy_qos())?,
-        );
+        subs.push(node.subscription::<SampleEnergy>(
+            &topics::of_turbine(ns, topics::SAMPLE_ENERGY),
+            &energy_qos(),
+        )?);
         let name = if ns.is_empty() {
             node.identity().namespace.clone()
         } else {
@@ -100,7 +95,7 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
         books.push(Books {
             books: TurbineBooks::new(&name, method),
             energy_pub: node.publisher::<EnergyReport>(
-                &topic(ns, topics::ENERGY),
+                &topics::of_turbine(ns, topics::ENERGY),
                 &turbine_ros::node::data_qos(10),
             )?,
         });
@@ -138,16 +133,7 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
         let (se, _) =
             m.map_err(|e| anyhow!("sample energy of {}: {e:?}", books[i].books.name()))?;
         let b = &mut books[i];
-        b.books.record(&SampleRecord {
-            sequence: se.sequence,
-            valid: se.valid,
-            regime: regime_of(se.regime),
-            energy_j: se.energy,
-            gamma: se.gamma,
-            control_steps: u64::from(se.control_steps),
-            fast_forwarded_s: se.fast_forwarded,
-            settled: se.settled,
-        })?;
+        b.books.record(&record_of(&se))?;
         let n = b.books.ledger().samples();
         if n % settings.energy_every as u64 == 0 || n == total {
             publish_energy(b, se.header.stamp.as_secs_f64());

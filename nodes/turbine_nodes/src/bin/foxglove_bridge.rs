@@ -246,13 +246,6 @@ async fn bridge(args: turbine_ros::args::RosArgs) -> Result<()> {
     } else {
         settings.turbines.clone()
     };
-    let in_ns = |ns: &str, t: &str| {
-        if ns.is_empty() {
-            t.to_string()
-        } else {
-            format!("{}/{t}", ns.trim_end_matches('/'))
-        }
-    };
     let mut feeds = vec![
         feed::<WindSample>(&node, &ctx, topics::WIND)?,
         feed::<Clock>(&node, &ctx, topics::CLOCK)?,
@@ -261,22 +254,22 @@ async fn bridge(args: turbine_ros::args::RosArgs) -> Result<()> {
         feeds.push(feed::<GeneratorState>(
             &node,
             &ctx,
-            &in_ns(ns, topics::GENERATOR_STATE),
+            &topics::of_turbine(ns, topics::GENERATOR_STATE),
         )?);
         feeds.push(feed::<TorqueCommand>(
             &node,
             &ctx,
-            &in_ns(ns, topics::TORQUE_COMMAND),
+            &topics::of_turbine(ns, topics::TORQUE_COMMAND),
         )?);
         feeds.push(feed::<SampleEnergy>(
             &node,
             &ctx,
-            &in_ns(ns, topics::SAMPLE_ENERGY),
+            &topics::of_turbine(ns, topics::SAMPLE_ENERGY),
         )?);
         feeds.push(feed::<EnergyReport>(
             &node,
             &ctx,
-            &in_ns(ns, topics::ENERGY),
+            &topics::of_turbine(ns, topics::ENERGY),
         )?);
     }
     let mut seen = std::collections::HashSet::new();
