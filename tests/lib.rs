@@ -72,6 +72,52 @@ pub fn drain_output(
     (read(child.stdout.take()), read(child.stderr.take()))
 }
 
+/// Sends each line of `reader` to `tx`, from a thread of its own, to the end of the stream
+/// (lines nobody receives any more are read and dropped: the writer never stalls on a full
+/// pipe).
+pub fn forward_lines(
+    reader: impl std::io::Read + Send + 'static,
+    tx: std::sync::mpsc::Sender<String>,
+) {
+    use std::io::BufRead;
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(reader)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = tx.send(line);
+        }
+    });
+}
+
+/// The lines of a child's piped stdout and stderr, as they come.
+pub fn lines_of(child: &mut std::process::Child) -> std::sync::mpsc::Receiver<String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    forward_lines(child.stdout.take().expect("piped stdout"), tx.clone());
+    forward_lines(child.stderr.take().expect("piped stderr"), tx);
+    rx
+}
+
+/// Waits (at most `timeout`; `what` names the wait if it runs out) for a child whose stderr is
+/// piped, asserts that it succeeded and returns its stderr.
+pub fn wait_success(
+    child: &mut std::process::Child,
+    timeout: std::time::Duration,
+    what: &str,
+) -> String {
+    use std::io::Read;
+    let status = wait_timeout(child, timeout).expect(what);
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .expect("piped stderr")
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(status.success(), "{err}");
+    err
+}
+
 /// Path of a bundled data file.
 pub fn data_file(name: &str) -> PathBuf {
     workspace_root().join("data").join(name)

@@ -10,7 +10,7 @@ use std::time::Duration;
 use serde_json::Value;
 use turbine_tests::{
     KillOnDrop, assert_fails_with, assert_results_match, command, data_file, drain_output, head_of,
-    launch_file, python, target_dir, wait_timeout, workspace_root,
+    launch_file, python, target_dir, wait_success, wait_timeout, workspace_root,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -94,18 +94,7 @@ fn counts(readers: &Value, reader: &str) -> serde_json::Map<String, Value> {
 /// Waits (at most 30 s) for a recorder that stops by itself, asserts its success and returns
 /// its standard error.
 fn finished_recorder(recorder: &mut KillOnDrop, what: &str) -> String {
-    let status = wait_timeout(&mut recorder.0, Duration::from_secs(30)).expect(what);
-    let mut err = String::new();
-    use std::io::Read;
-    recorder
-        .0
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    assert!(status.success(), "{err}");
-    err
+    wait_success(&mut recorder.0, Duration::from_secs(30), what)
 }
 
 /// What the Python readers found in `bag` (see tests/interop/check_bag.py).

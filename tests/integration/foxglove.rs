@@ -9,16 +9,16 @@
 //! except where a test takes a port on purpose; every wait is bounded.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{self, Receiver};
+use std::process::{Command, Stdio};
+use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, python, wait_timeout,
-    workspace_root,
+    KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, lines_of, python,
+    wait_timeout, workspace_root,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -35,23 +35,23 @@ const LAUNCH_TIMEOUT: Duration = Duration::from_secs(180);
 /// The γ namespaces of the paper study.
 const TURBINES: [&str; 4] = ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"];
 
-/// Lines of a child's stdout and stderr, as they come.
-fn lines_of(child: &mut Child) -> Receiver<String> {
-    let (tx, rx) = mpsc::channel();
-    let out = child.stdout.take().expect("piped stdout");
-    let err = child.stderr.take().expect("piped stderr");
-    let tx2 = tx.clone();
-    std::thread::spawn(move || {
-        for line in BufReader::new(out).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    std::thread::spawn(move || {
-        for line in BufReader::new(err).lines().map_while(Result::ok) {
-            let _ = tx2.send(line);
-        }
-    });
-    rx
+/// Runs `cmd` (stdout and stderr piped) to its end, at most `timeout` (`what` names the wait if
+/// it runs out): its exit code and every line it printed.
+fn run_to_end(cmd: &mut Command, timeout: Duration, what: &str) -> (Option<i32>, String) {
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let lines = lines_of(&mut child);
+    let mut guard = KillOnDrop(child);
+    let status = wait_timeout(&mut guard.0, timeout).expect(what);
+    let mut out = Vec::new();
+    while let Ok(l) = lines.recv_timeout(Duration::from_secs(2)) {
+        out.push(l);
+    }
+    (status.code(), out.join("\n"))
 }
 
 /// A `turbine launch` of the paper study with the live view, on its own domain.
@@ -503,23 +503,14 @@ fn foxglove_bridge_names_a_taken_port_and_bad_parameters() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port();
     let run = |args: &[&str]| {
-        let mut child = Command::new(bin_dir().join("foxglove_bridge"))
-            .arg("--ros-args")
-            .args(args)
-            .env("ROS_DOMAIN_ID", "89")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let lines = lines_of(&mut child);
-        let mut guard = KillOnDrop(child);
-        let status = wait_timeout(&mut guard.0, Duration::from_secs(30)).expect("exits");
-        let mut err = Vec::new();
-        while let Ok(l) = lines.recv_timeout(Duration::from_secs(2)) {
-            err.push(l);
-        }
-        (status.code(), err.join("\n"))
+        run_to_end(
+            Command::new(bin_dir().join("foxglove_bridge"))
+                .arg("--ros-args")
+                .args(args)
+                .env("ROS_DOMAIN_ID", "89"),
+            Duration::from_secs(30),
+            "exits",
+        )
     };
     let (code, err) = run(&["-p", &format!("port:={port}")]);
     assert_eq!(code, Some(1), "{err}");
@@ -540,29 +531,20 @@ fn foxglove_bridge_names_a_taken_port_and_bad_parameters() {
     assert!(err.contains("unknown parameter `gamma`"), "{err}");
 
     // In a launch, the bridge failing stops the run and names both.
-    let mut child = command("turbine")
-        .args([
-            "launch",
-            &launch_file("turbine.launch.yaml"),
-            "max_samples:=10",
-            "foxglove:=true",
-            &format!("foxglove_port:={port}"),
-        ])
-        .env("ROS_DOMAIN_ID", "89")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let lines = lines_of(&mut child);
-    let mut guard = KillOnDrop(child);
-    let status = wait_timeout(&mut guard.0, Duration::from_secs(60)).expect("the launch stops");
-    let mut out = Vec::new();
-    while let Ok(l) = lines.recv_timeout(Duration::from_secs(2)) {
-        out.push(l);
-    }
-    let out = out.join("\n");
-    assert_eq!(status.code(), Some(1), "{out}");
+    let (code, out) = run_to_end(
+        command("turbine")
+            .args([
+                "launch",
+                &launch_file("turbine.launch.yaml"),
+                "max_samples:=10",
+                "foxglove:=true",
+                &format!("foxglove_port:={port}"),
+            ])
+            .env("ROS_DOMAIN_ID", "89"),
+        Duration::from_secs(60),
+        "the launch stops",
+    );
+    assert_eq!(code, Some(1), "{out}");
     assert!(
         out.contains(&format!("cannot serve Foxglove on 127.0.0.1:{port}")),
         "{out}"

@@ -14,14 +14,13 @@
 //! is killed when a test fails (the [`Procs`] guard).
 
 use std::fs::File;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use turbine_tests::{bin_dir, data_file, python, workspace_root};
+use turbine_tests::{bin_dir, data_file, forward_lines, python, workspace_root};
 
 /// The namespace of the turbine in these tests.
 const NS: &str = "/t";
@@ -126,14 +125,7 @@ impl Procs {
         let mut child = c.spawn().expect("cannot start the python peer");
         let stdout = child.stdout.take().expect("piped stdout");
         let (tx, rx) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines() {
-                let Ok(line) = line else { break };
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
+        forward_lines(stdout, tx);
         self.children.push(("cyclone_peer".into(), child));
         Peer {
             rx,

@@ -5,15 +5,14 @@
 //! Each test has its own `ROS_DOMAIN_ID` (81–84), every wait is bounded, and every process is
 //! stopped when a test ends, passed or not.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
 
 use turbine_tests::{
-    command, data_file, drain_output, launch_file, python, stderr, stdout, wait_timeout,
-    workspace_root,
+    command, data_file, drain_output, forward_lines, launch_file, python, stderr, stdout,
+    wait_timeout, workspace_root,
 };
 
 /// How long the nodes get to appear in discovery.
@@ -406,13 +405,7 @@ fn live_tools_read_a_foreign_cyclone_publisher() {
     let peer_out = child.stdout.take().expect("piped");
     let _peer = Interrupt(child);
     let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(peer_out).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
+    forward_lines(peer_out, tx);
     wait_line(
         &rx,
         &format!("EVENT published {WINDOW}"),

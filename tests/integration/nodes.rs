@@ -1,14 +1,13 @@
 //! The node set over DDS, started by `turbine launch`: reports equal the in-process study,
 //! every sample is accounted once, a dying node stops the run.
 
-use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, stderr, stdout,
-    wait_timeout,
+    KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, lines_of, stderr,
+    stdout, wait_success, wait_timeout,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -148,20 +147,7 @@ fn a_killed_node_stops_the_launch_and_no_report_is_written() {
         let mut guard = KillOnDrop(child);
         // The launcher prints every pid on stdout; the nodes log on stderr. Kill the victim once
         // the loop runs.
-        let (tx, rx) = std::sync::mpsc::channel::<String>();
-        let out = guard.0.stdout.take().unwrap();
-        let err = guard.0.stderr.take().unwrap();
-        let tx2 = tx.clone();
-        std::thread::spawn(move || {
-            for line in BufReader::new(out).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
-            }
-        });
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                let _ = tx2.send(line);
-            }
-        });
+        let rx = lines_of(&mut guard.0);
         let mut pid = None;
         let mut seen = Vec::new();
         let started = Instant::now();
@@ -423,17 +409,7 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
         .spawn()
         .unwrap();
     let mut guard = KillOnDrop(child);
-    let status = wait_timeout(&mut guard.0, Duration::from_secs(120)).expect("finished in time");
-    let mut err = String::new();
-    use std::io::Read;
-    guard
-        .0
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    assert!(status.success(), "{err}");
+    wait_success(&mut guard.0, Duration::from_secs(120), "finished in time");
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     check_execution(&r, 4, "graph");
     assert_results_match(&r, &in_process(rows, &[]), 1e-9);
