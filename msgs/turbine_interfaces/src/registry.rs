@@ -1,8 +1,7 @@
 //! Every message type this project knows by its ROS 2 name, for the tools that meet types at run
-//! time (bag reader, `turbine echo`, the Foxglove bridge): schema text and a decoder to a generic
-//! value.
+//! time (the bag recorder and `turbine echo`, which subscribe to them by name): the name, its
+//! `ros2msg` schema text and its fields.
 
-use crate::cdr::{CdrError, from_cdr};
 use crate::{
     Clock, EnergyReport, GeneratorState, Header, RecorderProgress, RosMessage, SampleEnergy,
     StudyProgress, Time, TorqueCommand, WindSample, schema_text,
@@ -14,23 +13,15 @@ pub struct KnownType {
     pub name: &'static str,
     /// The `ros2msg` schema (definition + dependency blocks).
     pub schema: fn() -> String,
-    /// CDR bytes → the message as a JSON value (fields in definition order).
-    pub decode: fn(&[u8]) -> Result<serde_json::Value, CdrError>,
-    /// Field names in definition order (for CSV headers).
+    /// (name, type) of each field, in definition order.
     pub fields: fn() -> Vec<(&'static str, String)>,
-}
-
-fn decode<M: RosMessage>(bytes: &[u8]) -> Result<serde_json::Value, CdrError> {
-    let m: M = from_cdr(bytes, &M::full_name())?;
-    // A struct of numbers, strings and arrays always has a JSON form (NaN becomes null).
-    Ok(serde_json::to_value(&m).unwrap_or(serde_json::Value::Null))
 }
 
 macro_rules! known {
     ($($t:ty => $name:literal),* $(,)?) => {
         /// The types, ours first.
         pub const KNOWN: &[KnownType] = &[
-            $(KnownType { name: $name, schema: schema_text::<$t>, decode: decode::<$t>, fields: <$t as RosMessage>::fields },)*
+            $(KnownType { name: $name, schema: schema_text::<$t>, fields: <$t as RosMessage>::fields },)*
         ];
     };
 }
@@ -78,7 +69,6 @@ pub fn ros_type_name(dds: &str) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cdr::to_cdr;
 
     #[test]
     fn names_match_the_types() {
@@ -108,23 +98,5 @@ mod tests {
             "turbine_msgs/msg/WindSample"
         );
         assert_eq!(ros_type_name("DCPSParticipant"), None);
-    }
-
-    #[test]
-    fn decode_gives_fields_in_order() {
-        let m = StudyProgress {
-            header: Header::at(1.5),
-            samples_done: 3,
-            samples_total: 10,
-            complete: false,
-        };
-        let v = (find(&StudyProgress::full_name()).unwrap().decode)(&to_cdr(&m)).unwrap();
-        assert_eq!(v["samples_done"], 3);
-        assert_eq!(v["header"]["stamp"]["nanosec"], 500_000_000);
-        let keys: Vec<&String> = v.as_object().unwrap().keys().collect();
-        assert_eq!(
-            keys,
-            ["header", "samples_done", "samples_total", "complete"]
-        );
     }
 }
