@@ -20,44 +20,47 @@ import pathlib
 import sys
 
 
+def new_tally():
+    """Per reader: messages per topic, summed SampleEnergy energy per topic [J], and the count
+    and sum of the WindSample sequence numbers."""
+    return {"counts": {}, "energy_j": {}, "wind": [0, 0]}
+
+
+def tally(acc, topic, msgtype, msg):
+    acc["counts"][topic] = acc["counts"].get(topic, 0) + 1
+    if msgtype == "turbine_msgs/msg/SampleEnergy":
+        acc["energy_j"][topic] = acc["energy_j"].get(topic, 0.0) + msg.energy
+    if msgtype == "turbine_msgs/msg/WindSample":
+        acc["wind"][0] += 1
+        acc["wind"][1] += msg.sequence
+
+
 def with_rosbags(bag):
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    counts, energy, wind = {}, {}, [0, 0]
+    acc = new_tally()
     with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
         for conn, _t, raw in reader.messages():
-            msg = reader.deserialize(raw, conn.msgtype)
-            counts[conn.topic] = counts.get(conn.topic, 0) + 1
-            if conn.msgtype == "turbine_msgs/msg/SampleEnergy":
-                energy[conn.topic] = energy.get(conn.topic, 0.0) + msg.energy
-            if conn.msgtype == "turbine_msgs/msg/WindSample":
-                wind[0] += 1
-                wind[1] += msg.sequence
-        types = sorted({c.msgtype for c in reader.connections})
-    return {"counts": counts, "energy_j": energy, "wind": wind, "types": types}
+            tally(acc, conn.topic, conn.msgtype, reader.deserialize(raw, conn.msgtype))
+        acc["types"] = sorted({c.msgtype for c in reader.connections})
+    return acc
 
 
 def with_mcap(bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    files = sorted(bag.glob("*.mcap"))
-    counts, energy, wind = {}, {}, [0, 0]
-    header = None
-    for f in files:
+    acc = new_tally()
+    acc["header"] = None
+    for f in sorted(bag.glob("*.mcap")):
         with open(f, "rb") as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
             h = reader.get_header()
-            header = {"profile": h.profile, "library": h.library}
+            acc["header"] = {"profile": h.profile, "library": h.library}
             for schema, channel, _message, msg in reader.iter_decoded_messages():
-                counts[channel.topic] = counts.get(channel.topic, 0) + 1
-                if schema.name == "turbine_msgs/msg/SampleEnergy":
-                    energy[channel.topic] = energy.get(channel.topic, 0.0) + msg.energy
-                if schema.name == "turbine_msgs/msg/WindSample":
-                    wind[0] += 1
-                    wind[1] += msg.sequence
-    return {"counts": counts, "energy_j": energy, "wind": wind, "header": header}
+                tally(acc, channel.topic, schema.name, msg)
+    return acc
 
 
 def rewrite(src, dst):
