@@ -5,7 +5,7 @@ launch:
 - arg: {name: method, default: "steady-state"}
 - arg: {name: speedup, default: "0"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
-- arg: {name: record, default: "", description: "bag being recorded of the study (the plant then waits for the recorder)"}
+- arg: {name: record, default: "", description: "bag being recorded of the study (the nodes then wait for the recorder)"}
 - node:
     pkg: turbine_nodes
     exec: regime_controller
@@ -16,6 +16,7 @@ launch:
     - {name: use_sim_time, value: true}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}
+    - {name: record, value: "$(var record)"}
     remap:
     - {from: wind, to: /wind}
     - {from: study_progress, to: /study_progress}

@@ -25,6 +25,7 @@ launch:
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}
+    - {name: record, value: "$(var record)"}
     - {name: max_samples, value: "$(var max_samples)"}
 - node:
     pkg: turbine_nodes
@@ -38,6 +39,7 @@ launch:
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}
+    - {name: record, value: "$(var record)"}
     - {name: max_samples, value: "$(var max_samples)"}
     - {name: report, value: "$(var report)"}
 - node:

@@ -29,6 +29,7 @@ launch:
         - {name: wind_file, value: "$(var wind)"}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}
+        - {name: record, value: "$(var record)"}
         - {name: max_samples, value: "$(var max_samples)"}
     - node:
         pkg: turbine_nodes
@@ -40,6 +41,7 @@ launch:
         - {name: use_sim_time, value: true}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}
+        - {name: record, value: "$(var record)"}
     - node:
         pkg: turbine_nodes
         exec: generator_plant
@@ -63,6 +65,7 @@ launch:
         - {name: wind_file, value: "$(var wind)"}
         - {name: method, value: "$(var method)"}
         - {name: speedup, value: "$(var speedup)"}
+        - {name: record, value: "$(var record)"}
         - {name: max_samples, value: "$(var max_samples)"}
         - {name: report, value: "$(var report)"}
     - node:

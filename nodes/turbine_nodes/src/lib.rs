@@ -10,6 +10,7 @@ use turbine_core::parameter_struct;
 use turbine_core::study::Method;
 use turbine_interfaces as msg;
 use turbine_ros::args::RosArgs;
+use turbine_ros::node::{RosNode, latched_qos};
 
 /// Topic names, relative to the node's namespace (remap them with `-r from:=to`).
 pub mod topics {
@@ -55,6 +56,11 @@ parameter_struct! {
         /// (deterministic); N > 0 paces the run at N × real time (600: one 10-min sample per
         /// second).
         speedup: f64 = 0.0,
+        /// The bag a `bag_recorder` is writing of this study (set by launch's `record:=DIR`).
+        /// The node then outlives the recorder: once the study is complete it waits for the
+        /// recorder's last `record_ack` (at most 10 s without a word from it), because a
+        /// writer that is gone cannot resend what the recorder is still missing.
+        record: String = String::new(),
     }
 }
 
@@ -146,6 +152,51 @@ pub fn command_of(m: &msg::TorqueCommand) -> Option<TorqueCommand> {
         torque_ref: m.torque_ref,
         pitch,
     })
+}
+
+/// How long a node waits for a silent bag recorder before it goes on without it (a recorder
+/// that was killed cannot say it stopped).
+pub const RECORDER_SILENCE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// The bag recorder's acknowledgements on `record_ack` in the node's namespace.
+pub type RecorderAcks =
+    std::pin::Pin<Box<dyn futures::Stream<Item = anyhow::Result<msg::RecorderProgress>>>>;
+
+/// Subscribes `record_ack` (latched: a node that subscribes late still gets the last word).
+pub fn recorder_acks(node: &mut RosNode) -> anyhow::Result<RecorderAcks> {
+    let sub = node.subscription::<msg::RecorderProgress>(topics::RECORD_ACK, &latched_qos())?;
+    // The stream owns its subscription.
+    let acks = futures::stream::unfold(sub, |sub| async move {
+        let m = sub
+            .async_take()
+            .await
+            .map(|(m, _)| m)
+            .map_err(|e| anyhow::anyhow!("record_ack: {e:?}"));
+        Some((m, sub))
+    });
+    Ok(Box::pin(acks))
+}
+
+/// Waits until the bag recorder has stopped (its acknowledgement with `recording: false`), or
+/// until it has been silent for [`RECORDER_SILENCE`].
+pub async fn outlive_recorder(acks: &mut RecorderAcks, node: &RosNode) -> anyhow::Result<()> {
+    use futures::StreamExt;
+    loop {
+        match tokio::time::timeout(RECORDER_SILENCE, acks.next()).await {
+            Ok(Some(m)) => {
+                if !m?.recording {
+                    return Ok(());
+                }
+            }
+            Ok(None) => anyhow::bail!("the recorder's acknowledgements ended"),
+            Err(_) => {
+                node.info(&format!(
+                    "no word from the recorder for {RECORDER_SILENCE:?}: stopping without it"
+                ));
+                return Ok(());
+            }
+        }
+    }
 }
 
 /// Runs a node's async body on a tokio runtime; an error is printed with its causes and gives

@@ -24,7 +24,8 @@ use turbine_interfaces::{
     StudyProgress, TorqueCommand, WindSample, registry,
 };
 use turbine_nodes::{
-    StudyParams, WindParams, energy_qos, run_node_handling_signals, step_qos, topics, wind_qos,
+    RECORDER_SILENCE, StudyParams, WindParams, energy_qos, run_node_handling_signals, step_qos,
+    topics, wind_qos,
 };
 use turbine_ros::graph;
 use turbine_ros::node::{RosNode, data_qos, latched_qos};
@@ -64,6 +65,8 @@ struct Received {
     sent_ns: u64,
     /// (sequence, step) of the study's sequenced messages, for the loss check.
     position: Option<(u64, u32)>,
+    /// Samples in the study, as the wind samples say.
+    total: Option<u64>,
 }
 
 type Incoming = Pin<Box<dyn Stream<Item = Result<Received>>>>;
@@ -73,10 +76,16 @@ trait Sequenced {
     fn position(&self) -> Option<(u64, u32)> {
         None
     }
+    fn total(&self) -> Option<u64> {
+        None
+    }
 }
 impl Sequenced for WindSample {
     fn position(&self) -> Option<(u64, u32)> {
         Some((self.sequence, 0))
+    }
+    fn total(&self) -> Option<u64> {
+        Some(self.total)
     }
 }
 impl Sequenced for SampleEnergy {
@@ -127,6 +136,7 @@ fn subscribe<M: RosMessage + Sequenced>(
                 .source_timestamp()
                 .map_or(0, |t| t.to_nanos().max(0) as u64),
             position: m.position(),
+            total: m.total(),
         })
     })))
 }
@@ -181,6 +191,9 @@ struct Recorded {
     last: Option<(u64, u32)>,
     /// Step-sequenced (generator_state / torque_command) or one message per sample.
     stepped: bool,
+    /// One message for every sample of the study (wind, sample_energy): complete only with the
+    /// last sample.
+    per_sample: bool,
     /// Index into the plants' flow-control books, for generator_state topics.
     plant: Option<usize>,
 }
@@ -368,6 +381,8 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
             id,
             last: None,
             stepped,
+            per_sample: type_name == WindSample::full_name()
+                || type_name == SampleEnergy::full_name(),
             plant,
         });
         Ok(())
@@ -388,6 +403,17 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
             )?;
         }
     }
+    // The study's nodes outside the turbines' namespaces (the replay and the accountant of the
+    // paper study) hear on `record_ack` of this recorder's namespace that it has finished.
+    let own_ack = identity.expand(topics::RECORD_ACK);
+    let done_pub = if plants
+        .iter()
+        .any(|p| in_turbine(&p.turbine, topics::RECORD_ACK) == own_ack)
+    {
+        None
+    } else {
+        Some(node.publisher::<RecorderProgress>(topics::RECORD_ACK, &latched_qos())?)
+    };
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let mut progress = Box::pin(progress_sub.async_stream());
@@ -406,7 +432,9 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     let mut discovery = tokio::time::interval(Duration::from_millis(250));
     let ack_every = settings.ack_every as u64;
     let mut wind_last: Option<u64> = None;
-    let mut complete = false;
+    let mut total: Option<u64> = None;
+    // When `/study_progress` said the study is complete.
+    let mut completed_at: Option<tokio::time::Instant> = None;
     let mut warned_unknown: Vec<String> = Vec::new();
     let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .context("installing the SIGTERM handler")?;
@@ -414,9 +442,19 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
     let wind_topic = identity.expand(topics::WIND);
 
     let mut last_message = tokio::time::Instant::now();
+    let mut stopped_on_completion = false;
     loop {
-        // After completion, keep draining until no message has come for a moment.
-        let quiet = tokio::time::sleep_until(last_message + Duration::from_millis(500));
+        // After completion, keep draining until no message has come for a moment, and while a
+        // per-sample topic still lacks the last samples, for up to RECORDER_SILENCE (the nodes
+        // wait for this recorder, so their writers can still resend).
+        let drained = last_message + Duration::from_millis(500);
+        let stop_at = match completed_at {
+            Some(t) if !tail_missing(&recorded, total).is_empty() => {
+                drained.max(t + RECORDER_SILENCE)
+            }
+            _ => drained,
+        };
+        let quiet = tokio::time::sleep_until(stop_at);
         tokio::select! {
             m = incoming.next(), if !incoming.is_empty() => {
                 let Some(m) = m else { continue };
@@ -424,6 +462,7 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
                 last_message = tokio::time::Instant::now();
                 let r = &mut recorded[m.topic];
                 bag.write(r.id, now_ns(), m.sent_ns, &m.cdr)?;
+                total = total.or(m.total);
                 if let Some(pos) = m.position {
                     if let Some(problem) = sequence_problem(r, pos) {
                         losses.push(problem);
@@ -458,7 +497,7 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
                     && p.complete
                     && settings.stop_on_complete
                 {
-                    complete = true;
+                    completed_at.get_or_insert_with(tokio::time::Instant::now);
                 }
             }
             _ = discovery.tick(), if settings.all || !undiscovered.is_empty() => {
@@ -502,14 +541,29 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
                     node.info(&format!("recording {name} [{ros_type}]"));
                 }
             }
-            _ = quiet, if complete => break,
+            _ = quiet, if completed_at.is_some() => {
+                stopped_on_completion = true;
+                break;
+            }
             _ = tokio::signal::ctrl_c() => break,
             _ = sigterm.recv() => break,
         }
     }
-    // The plants need not wait for this recorder any more.
+    if stopped_on_completion {
+        losses.extend(tail_missing(&recorded, total));
+    }
+    // The study's nodes need not wait for this recorder any more.
     for p in &plants {
         acknowledge(p, node.now(), false)?;
+    }
+    if let Some(done) = &done_pub {
+        done.publish(RecorderProgress {
+            header: Header::at(node.now()),
+            turbine: own_ns.clone(),
+            recording: false,
+            ..RecorderProgress::default()
+        })
+        .map_err(|e| anyhow!("publishing record_ack: {e:?}"))?;
     }
     let counts: Vec<String> = recorded
         .iter()
@@ -528,6 +582,8 @@ async fn record(args: turbine_ros::args::RosArgs) -> Result<()> {
             undiscovered.join(", ")
         ));
     }
+    // Let the last word reach the nodes waiting for it (else they wait RECORDER_SILENCE).
+    tokio::time::sleep(Duration::from_millis(300)).await;
     if !losses.is_empty() {
         bail!(
             "the bag is incomplete: {} (and {} more)",
@@ -550,6 +606,26 @@ fn acknowledge(p: &PlantAcks, now: f64, recording: bool) -> Result<()> {
             recording,
         })
         .map_err(|e| anyhow!("publishing record_ack of {}: {e:?}", p.turbine))
+}
+
+/// The per-sample topics that lack the study's last samples (of `total`), as loss messages.
+fn tail_missing(recorded: &[Recorded], total: Option<u64>) -> Vec<String> {
+    let Some(total) = total else {
+        return Vec::new();
+    };
+    recorded
+        .iter()
+        .filter(|r| r.per_sample)
+        .filter_map(|r| {
+            let got = r.last.map_or(0, |(sequence, _)| sequence + 1);
+            (got < total).then(|| {
+                format!(
+                    "{}: samples {got}..{total} never arrived (the study completed)",
+                    r.name
+                )
+            })
+        })
+        .collect()
 }
 
 /// A lost or repeated message on a sequenced study topic.

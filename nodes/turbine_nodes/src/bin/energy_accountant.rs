@@ -15,7 +15,9 @@ use turbine_core::report::{Execution, Report};
 use turbine_core::study::Method;
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{EnergyReport, Header, SampleEnergy, StudyProgress};
-use turbine_nodes::{StudyParams, WindParams, energy_qos, run_node, topics};
+use turbine_nodes::{
+    StudyParams, WindParams, energy_qos, outlive_recorder, recorder_acks, run_node, topics,
+};
 use turbine_ros::node::{RosNode, latched_qos};
 
 parameter_struct! {
@@ -101,6 +103,9 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
         });
     }
     let progress_pub = node.publisher::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
+    let mut recorder = (!study.record.is_empty())
+        .then(|| recorder_acks(&mut node))
+        .transpose()?;
     node.info(&format!(
         "accounting {} turbine(s) over {} samples of {}",
         names.len(),
@@ -196,7 +201,15 @@ async fn account(args: turbine_ros::args::RosArgs) -> Result<()> {
             complete: true,
         })
         .map_err(|e| anyhow!("publishing completion: {e:?}"))?;
-    // Let the latched completion reach every node before this participant goes away.
-    tokio::time::sleep(Duration::from_millis(1500)).await;
+    // Let the latched completion reach every node before this participant goes away, and the
+    // recorder get all it is still missing.
+    let linger = tokio::time::sleep(Duration::from_millis(1500));
+    match recorder.as_mut() {
+        Some(acks) => {
+            let (_, outlived) = tokio::join!(linger, outlive_recorder(acks, &node));
+            outlived?;
+        }
+        None => linger.await,
+    }
     Ok(())
 }

@@ -17,20 +17,18 @@ use turbine_interfaces::{
     self as msg, GeneratorState, Header, RecorderProgress, SampleEnergy, StudyProgress, WindSample,
 };
 use turbine_nodes::{
-    StudyParams, command_of, energy_qos, regime_code, run_node, step_qos, topics, wind_qos,
+    RECORDER_SILENCE, RecorderAcks, StudyParams, command_of, energy_qos, outlive_recorder,
+    recorder_acks, regime_code, run_node, step_qos, topics, wind_qos,
 };
 use turbine_ros::node::{RosNode, latched_qos};
 
 parameter_struct! {
     /// Recording: flow control with a bag recorder.
     pub struct RecordParams {
-        /// The bag a `bag_recorder` is writing of this study (set by launch's `record:=DIR`):
-        /// the plant then waits for the recorder's acknowledgements (`record_ack`) from the
-        /// start, keeping at most `record_window` generator states ahead, so the bag loses
-        /// nothing. Empty: it waits only once a recorder acknowledges (one that joined later).
-        record: String = String::new(),
-        /// Generator states the plant may publish ahead of the recorder (at least twice the
-        /// recorder's `ack_every`, well below the 64-sample reader cache).
+        /// Generator states the plant may publish ahead of the recorder's acknowledgements
+        /// (`record_ack`; at least twice the recorder's `ack_every`, well below the 64-sample
+        /// reader cache): from the start with `record` set, else once a recorder that joined
+        /// later acknowledges, so that the bag loses nothing.
         record_window: i64 = 32,
     }
 }
@@ -43,19 +41,18 @@ fn main() -> ExitCode {
 /// or from its first acknowledgement when it joins later), at most `window` states are
 /// published ahead of the last one it has in the bag.
 struct RecorderGate {
-    acks: std::pin::Pin<Box<dyn futures::Stream<Item = Result<RecorderProgress>>>>,
+    acks: RecorderAcks,
     /// A recorder is acknowledging.
     active: bool,
+    /// The recorder said it stopped (or fell silent): nothing to wait for at the end.
+    stopped: bool,
     window: usize,
 }
-
-/// How long a plant waits for a silent recorder before it goes on without it (a recorder that
-/// was killed cannot say it stopped).
-const RECORDER_SILENCE: Duration = Duration::from_secs(10);
 
 impl RecorderGate {
     fn take(&mut self, m: RecorderProgress, published: &std::cell::RefCell<VecDeque<(u64, u32)>>) {
         let mut p = published.borrow_mut();
+        self.stopped = !m.recording;
         if m.recording {
             self.active = true;
             while p.front().is_some_and(|&s| s <= (m.sequence, m.step)) {
@@ -90,6 +87,7 @@ impl RecorderGate {
                         "no acknowledgement from the recorder for {RECORDER_SILENCE:?}: going on without it"
                     ));
                     self.active = false;
+                    self.stopped = true;
                 }
             }
         }
@@ -238,24 +236,16 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     // Always listening: a recorder may join a running study (`turbine record`).
-    let ack_sub = node.subscription::<RecorderProgress>(topics::RECORD_ACK, &latched_qos())?;
-    let acks = futures::stream::unfold(ack_sub, |sub| async move {
-        let m = sub
-            .async_take()
-            .await
-            .map(|(m, _)| m)
-            .map_err(|e| anyhow!("record_ack: {e:?}"));
-        Some((m, sub))
-    });
     let mut gate = RecorderGate {
-        acks: Box::pin(acks),
-        active: !recording.record.is_empty(),
+        acks: recorder_acks(&mut node)?,
+        active: !study.record.is_empty(),
+        stopped: false,
         window: recording.record_window as usize,
     };
     if gate.active {
         node.info(&format!(
             "recorded into {}: keeping at most {} states ahead of the recorder",
-            recording.record, recording.record_window
+            study.record, recording.record_window
         ));
     }
     node.info(&format!(
@@ -420,6 +410,11 @@ async fn plant_node(args: turbine_ros::args::RosArgs) -> Result<()> {
                 let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow!("progress: {e:?}"))?;
                 if p.complete {
                     node.info("study complete");
+                    // A recorder taking part gets to finish: these writers may still owe it
+                    // repairs.
+                    if (gate.active || !study.record.is_empty()) && !gate.stopped {
+                        outlive_recorder(&mut gate.acks, &node).await?;
+                    }
                     return Ok(());
                 }
             }

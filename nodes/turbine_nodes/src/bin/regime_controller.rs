@@ -9,7 +9,9 @@ use futures::StreamExt;
 use turbine_core::control::{Measurement, RegimeController};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{GeneratorState, StudyProgress, TorqueCommand, WindSample};
-use turbine_nodes::{StudyParams, command_msg, run_node, step_qos, topics, wind_qos};
+use turbine_nodes::{
+    StudyParams, command_msg, outlive_recorder, recorder_acks, run_node, step_qos, topics, wind_qos,
+};
 use turbine_ros::node::{RosNode, latched_qos};
 
 fn main() -> ExitCode {
@@ -27,6 +29,9 @@ async fn control(args: turbine_ros::args::RosArgs) -> Result<()> {
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let cmd_pub = node.publisher::<TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
+    let mut recorder = (!study.record.is_empty())
+        .then(|| recorder_acks(&mut node))
+        .transpose()?;
     node.info(&format!(
         "controller ready: k* = {:.1} N m s², m_nom = {:.0} N m, regime III {}",
         turbine.k_opt(),
@@ -91,6 +96,9 @@ async fn control(args: turbine_ros::args::RosArgs) -> Result<()> {
                 let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow::anyhow!("progress: {e:?}"))?;
                 if p.complete {
                     node.info("study complete");
+                    if let Some(acks) = recorder.as_mut() {
+                        outlive_recorder(acks, &node).await?;
+                    }
                     return Ok(());
                 }
             }

@@ -10,7 +10,10 @@ use futures::StreamExt;
 use turbine_core::TurbineParams;
 use turbine_core::parameter_struct;
 use turbine_interfaces::{Clock, Header, StudyProgress, Time, WindSample};
-use turbine_nodes::{MAX_WINDOW, StudyParams, WindParams, run_node, topics, wind_qos};
+use turbine_nodes::{
+    MAX_WINDOW, StudyParams, WindParams, outlive_recorder, recorder_acks, run_node, topics,
+    wind_qos,
+};
 use turbine_ros::node::{RosNode, latched_qos};
 
 parameter_struct! {
@@ -54,6 +57,9 @@ async fn replay(args: turbine_ros::args::RosArgs) -> Result<()> {
     let clock_pub = node.publisher::<Clock>(topics::CLOCK, &wind_qos())?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
+    let mut recorder = (!study.record.is_empty())
+        .then(|| recorder_acks(&mut node))
+        .transpose()?;
     let total = series.len() as u64;
     node.info(&format!(
         "replaying {} ({} rows, {} valid, step {} s) {}",
@@ -126,6 +132,9 @@ async fn replay(args: turbine_ros::args::RosArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("reading study progress: {e:?}"))?;
         if m.complete {
             node.info("study complete");
+            if let Some(acks) = recorder.as_mut() {
+                outlive_recorder(acks, &node).await?;
+            }
             return Ok(());
         }
         while !study.paced() && next < total && next < m.samples_done + window {
