@@ -7,7 +7,7 @@ use std::process::{Command, ExitCode};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use turbine_bag::{Bag, RecordedRun};
-use turbine_core::params_file::ParamsFile;
+use turbine_core::params::file::ParamsFile;
 
 /// `turbine record`.
 #[derive(Args)]

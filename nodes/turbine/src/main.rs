@@ -13,8 +13,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use turbine_core::params::Parameters;
-use turbine_core::params_file::{ParamsFile, parse_value_text};
-use turbine_core::report::{Report, compare_measured};
+use turbine_core::params::file::{ParamsFile, parse_value_text};
+use turbine_core::study::report::{Report, compare_measured};
 use turbine_core::wind::{ReadOptions, Series};
 use turbine_core::{Method, Turbine, TurbineParams, run_study};
 
@@ -169,7 +169,7 @@ fn main() -> ExitCode {
         Command::Params => {
             print!(
                 "{}",
-                turbine_core::params_file::to_params_file(&TurbineParams::default())
+                turbine_core::params::file::to_params_file(&TurbineParams::default())
             );
             Ok(())
         }

@@ -1,15 +1,15 @@
 //! A recorded study read back from a bag: the wind samples and every turbine's per-sample energy,
 //! booked with the same core objects as the live energy accountant
-//! ([`turbine_core::books::TurbineBooks`]), so the recomputed Table II equals the live report.
+//! ([`turbine_core::study::books::TurbineBooks`]), so the recomputed Table II equals the live report.
 
 use std::collections::BTreeMap;
 use std::io::Write;
 
-use turbine_core::books::{SampleRecord, TurbineBooks, study_of_books};
-use turbine_core::control::Regime;
-use turbine_core::params_file::ParamsFile;
-use turbine_core::report::{Execution, Report};
+use turbine_core::model::regime::Regime;
+use turbine_core::params::file::ParamsFile;
 use turbine_core::study::Method;
+use turbine_core::study::books::{SampleRecord, TurbineBooks, study_of_books};
+use turbine_core::study::report::{Execution, Report};
 use turbine_core::wind::{Sample, Series, format_time};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::cdr::from_cdr;

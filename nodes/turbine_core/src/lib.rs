@@ -4,35 +4,32 @@
 //! energy accounting. No DDS here: the ROS 2 nodes are thin wrappers around these objects, and the
 //! in-process study uses the very same ones.
 //!
-//! - [`cp`]: c_P(λ, β) surfaces (Slootweg 2003, tables) and the maximum power point.
-//! - [`turbine`]: parameters, power and torque (3)–(5), γ-shifted equilibria (10).
-//! - [`control`]: regimes (16)–(19) and the torque laws (7), (14), Remark III.2.
-//! - [`plant`]: drive train (6) with m_M = γ m_M,ref and ideal pitch, RK4.
+//! The modules name the model's parts:
+//! - [`model`]: the c_P surface, the turbine (3)–(5) and its γ-shifted equilibria (10), the
+//!   regimes (16)–(19), the controller ↔ plant signals, the drive train (6) with m_M = γ m_M,ref.
+//! - [`control`]: the regime controller and its torque laws (7), (14), Remark III.2.
 //! - [`wind`]: measured series (wind speed, power) from delimited text.
 //! - [`accounting`]: energy per regime, each sample once.
-//! - [`study`]: the steady-state and the dynamic method over a series.
-//! - [`report`]: Table II and the JSON report.
-//! - [`params`], [`params_file`]: typed ROS 2 parameters and parameter YAML files.
+//! - [`study`]: the steady-state and the dynamic method over a series, a turbine's books, the
+//!   report (Table II, JSON).
+//! - [`params`]: typed ROS 2 parameters and parameter YAML files.
 
 pub mod accounting;
-pub mod books;
 pub mod control;
-pub mod cp;
+pub mod model;
 pub mod params;
-pub mod params_file;
-pub mod plant;
-pub mod report;
 pub mod study;
-pub mod turbine;
 pub mod wind;
 
 #[cfg(test)]
 mod proptests;
 
-pub use control::{Measurement, Regime, RegimeController, TorqueCommand};
-pub use plant::{GammaPlant, PlantState};
+pub use control::RegimeController;
+pub use model::plant::{GammaPlant, PlantState};
+pub use model::regime::Regime;
+pub use model::signals::{Measurement, TorqueCommand};
+pub use model::turbine::{Turbine, TurbineParams};
 pub use study::{Method, Study, run_study};
-pub use turbine::{Turbine, TurbineParams};
 pub use wind::{ReadOptions, Series};
 
 /// Wind and power data shipped with the project (see `data/PROVENANCE.md`).

@@ -2,11 +2,13 @@
 
 use proptest::prelude::*;
 
-use crate::control::{Measurement, Regime, RegimeController};
-use crate::plant::GammaPlant;
-use crate::report::{gamma_result, split_loss};
+use crate::control::RegimeController;
+use crate::model::plant::GammaPlant;
+use crate::model::regime::Regime;
+use crate::model::signals::Measurement;
+use crate::model::turbine::Turbine;
+use crate::study::report::{gamma_result, split_loss};
 use crate::study::{LoopSettings, Method, SampleRun, dynamic_run, run_study, steady_state_run};
-use crate::turbine::Turbine;
 use crate::wind::{ReadOptions, Series};
 
 fn series(speeds: &[Option<f64>]) -> Series {

@@ -5,7 +5,8 @@
 use std::future::Future;
 use std::process::ExitCode;
 
-use turbine_core::control::{PitchMode, Regime, TorqueCommand};
+use turbine_core::model::regime::Regime;
+use turbine_core::model::signals::{PitchMode, TorqueCommand};
 use turbine_core::parameter_struct;
 use turbine_core::study::Method;
 use turbine_interfaces as msg;

@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use turbine_core::report::Report;
+use turbine_core::study::report::Report;
 use turbine_core::wind::{ReadOptions, Series};
 use turbine_core::{Method, Turbine, run_study};
 use turbine_plots::{DEFAULT_SIZE, RunSeries, render_all};

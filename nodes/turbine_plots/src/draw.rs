@@ -709,7 +709,7 @@ pub(crate) fn euros(x: f64) -> String {
         return "n/a".to_string();
     }
     // Table II's grouping, with a typographic minus for the figures.
-    let grouped = turbine_core::report::group_thousands(x);
+    let grouped = turbine_core::study::report::group_thousands(x);
     match grouped.strip_prefix('-') {
         Some(digits) => format!("−{digits} €"),
         None => format!("{grouped} €"),

@@ -4,7 +4,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 use turbine_core::Turbine;
-use turbine_core::report::Report;
+use turbine_core::study::report::Report;
 
 use crate::Paint;
 use crate::draw::{

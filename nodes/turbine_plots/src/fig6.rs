@@ -4,7 +4,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 use turbine_core::Turbine;
-use turbine_core::report::{GammaResult, Report};
+use turbine_core::study::report::{GammaResult, Report};
 
 use crate::draw::{
     self, DResult, Entry, GammaPalette, LineKind, Mark, Theme, axis_range, decimate, fmt_gamma,

@@ -3,7 +3,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
-use turbine_core::report::{GammaResult, Report, loss_shares};
+use turbine_core::study::report::{GammaResult, Report, loss_shares};
 
 use crate::Paint;
 use crate::draw::{

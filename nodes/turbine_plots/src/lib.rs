@@ -14,7 +14,7 @@
 //! (`fonts/`, Bitstream Vera licence), registered once as `sans-serif`.
 //!
 //! ```no_run
-//! use turbine_core::{Method, Turbine, report::Report, run_study, wind::{ReadOptions, Series}};
+//! use turbine_core::{Method, Turbine, study::report::Report, run_study, wind::{ReadOptions, Series}};
 //! let turbine = Turbine::paper();
 //! let wind = Series::parse(turbine_core::data::DEFAULT_WIND, "bundled", &ReadOptions::wind())?;
 //! let study = run_study(&turbine, &wind, &[1.0, 0.9, 0.8, 0.7], Method::SteadyState)?;
@@ -38,8 +38,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use thiserror::Error;
 use turbine_core::Turbine;
-use turbine_core::report::Report;
-use turbine_core::turbine::ModelError;
+use turbine_core::model::turbine::ModelError;
+use turbine_core::study::report::Report;
 use turbine_core::wind::Series;
 
 mod draw;

@@ -6,7 +6,7 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use turbine_core::report::Report;
+use turbine_core::study::report::Report;
 use turbine_core::wind::{ReadOptions, Series};
 use turbine_core::{Method, Turbine, run_study};
 use turbine_plots::{

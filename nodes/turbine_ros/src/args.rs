@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use thiserror::Error;
 use turbine_core::params::ParamValue;
-use turbine_core::params_file::{ParamFileError, parse_value_text};
+use turbine_core::params::file::{ParamFileError, parse_value_text};
 
 /// Errors in the command line.
 #[derive(Debug, Error, PartialEq)]

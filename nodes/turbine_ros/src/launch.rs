@@ -664,7 +664,7 @@ fn param_entry(
         Yaml::String(s) => {
             let text = ctx.subst(s)?;
             // launch_ros reads substituted values as YAML too (`"0.9"` becomes a double).
-            turbine_core::params_file::parse_value_text(&full, &text)
+            turbine_core::params::file::parse_value_text(&full, &text)
                 .unwrap_or(ParamValue::String(text))
         }
         Yaml::Array(items) => {
@@ -675,13 +675,13 @@ fn param_entry(
                     other => Ok(other.clone()),
                 })
                 .collect::<Result<Vec<_>, _>>()?;
-            turbine_core::params_file::yaml_to_value(&Yaml::Array(items))
+            turbine_core::params::file::yaml_to_value(&Yaml::Array(items))
                 .map_err(|e| ctx.err(format!("param `{full}`: {e}")))?
         }
         other => {
             let text = text_of(other)
                 .ok_or_else(|| ctx.err(format!("param `{full}`: unsupported value")))?;
-            turbine_core::params_file::parse_value_text(&full, &text)
+            turbine_core::params::file::parse_value_text(&full, &text)
                 .map_err(|e| ctx.err(e.to_string()))?
         }
     };

@@ -11,8 +11,8 @@ use ros2_client::parameters::ParameterValue as RosParamValue;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
 use thiserror::Error;
 
+use turbine_core::params::file::{ApplyError, ParamFileError, ParamsFile};
 use turbine_core::params::{ParamError, ParamValue, Parameters};
-use turbine_core::params_file::{ApplyError, ParamFileError, ParamsFile};
 use turbine_interfaces::RosMessage;
 
 use crate::args::{ArgsError, RosArgs};

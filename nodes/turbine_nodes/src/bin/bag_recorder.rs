@@ -17,7 +17,7 @@ use ros2_client::QosProfile;
 use ros2_client::qos;
 use turbine_bag::{BagOptions, BagWriter, MetadataVersion, OfferedQos, TopicId, custom_keys};
 use turbine_core::parameter_struct;
-use turbine_core::{TurbineParams, params_file::to_params_file};
+use turbine_core::{TurbineParams, params::file::to_params_file};
 use turbine_interfaces::cdr::to_cdr;
 use turbine_interfaces::{
     Clock, EnergyReport, GeneratorState, Header, RecorderProgress, RosMessage, SampleEnergy,

@@ -9,10 +9,10 @@ use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use futures::stream::select_all;
 use turbine_bag::recorded::record_of;
-use turbine_core::books::{TurbineBooks, study_of_books};
 use turbine_core::parameter_struct;
-use turbine_core::report::{Execution, Report};
 use turbine_core::study::Method;
+use turbine_core::study::books::{TurbineBooks, study_of_books};
+use turbine_core::study::report::{Execution, Report};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{EnergyReport, Header, SampleEnergy, StudyProgress};
 use turbine_nodes::{

@@ -8,9 +8,10 @@ use std::time::Duration;
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
-use turbine_core::control::{PitchMode, Regime, TorqueCommand};
+use turbine_core::model::plant::{GammaPlant, PlantParams, PlantState};
+use turbine_core::model::regime::Regime;
+use turbine_core::model::signals::{PitchMode, TorqueCommand};
 use turbine_core::parameter_struct;
-use turbine_core::plant::{GammaPlant, PlantParams, PlantState};
 use turbine_core::study::{LoopSettings, Method, SampleRun};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context as _, Result};
 use futures::StreamExt;
-use turbine_core::control::{Measurement, RegimeController};
+use turbine_core::control::RegimeController;
+use turbine_core::model::signals::Measurement;
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{GeneratorState, StudyProgress, TorqueCommand, WindSample};
 use turbine_nodes::{

@@ -5,9 +5,9 @@
 use thiserror::Error;
 
 use crate::accounting::{EnergyLedger, LedgerError};
-use crate::control::Regime;
+use crate::model::regime::Regime;
+use crate::model::turbine::{ModelError, Turbine};
 use crate::study::{DynamicStats, GammaRun, Method, Study, StudyError, run_gamma};
-use crate::turbine::{ModelError, Turbine};
 use crate::wind::Series;
 
 /// What a plant reports for one wind sample (a `turbine_msgs/msg/SampleEnergy`).

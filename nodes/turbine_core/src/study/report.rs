@@ -5,8 +5,8 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::turbine::Turbine;
 use crate::study::{DynamicStats, GammaRun, Method, Study, run_gamma};
-use crate::turbine::Turbine;
 use crate::wind::Series;
 
 /// Energy per regime [Wh].

@@ -2,7 +2,7 @@
 
 use thiserror::Error;
 
-use crate::control::Regime;
+use crate::model::regime::Regime;
 
 /// A sample was lost or counted twice.
 #[derive(Debug, Error, PartialEq, Eq)]

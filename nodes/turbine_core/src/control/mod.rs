@@ -3,120 +3,9 @@
 //!
 //! Sign convention (the paper's): a generating machine torque is negative, `m_M < 0`.
 
-use serde::Serialize;
-
-use crate::params::ParamError;
-use crate::turbine::Turbine;
-
-/// Operating regime, Fig. 2.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-pub enum Regime {
-    /// Standstill, too little wind: `0 ≤ v < v_cut-in`.
-    I,
-    /// Variable power, MPPT: `v_cut-in ≤ v < v_nom`.
-    II,
-    /// Nominal power: `v_nom ≤ v < v_cut-out`.
-    III,
-    /// Standstill, too much wind: `v ≥ v_cut-out`.
-    IV,
-}
-
-impl Regime {
-    /// All regimes in order.
-    pub const ALL: [Regime; 4] = [Regime::I, Regime::II, Regime::III, Regime::IV];
-
-    /// Half-open intervals of (16)–(19).
-    pub fn classify(wind_speed: f64, cut_in: f64, rated: f64, cut_out: f64) -> Regime {
-        if wind_speed < cut_in {
-            Regime::I
-        } else if wind_speed < rated {
-            Regime::II
-        } else if wind_speed < cut_out {
-            Regime::III
-        } else {
-            Regime::IV
-        }
-    }
-
-    /// 0 for I … 3 for IV.
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// The regime of an index 0–3 (as carried in messages).
-    pub fn from_index(i: usize) -> Option<Regime> {
-        Regime::ALL.get(i).copied()
-    }
-
-    /// `I`, `II`, `III`, `IV`.
-    pub fn name(self) -> &'static str {
-        ["I", "II", "III", "IV"][self.index()]
-    }
-}
-
-/// How the torque reference is formed in regime III.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-pub enum Regime3Law {
-    /// `m_M,ref = −m_M,nom`, (14).
-    ConstantTorque,
-    /// `m_M,ref = −p_T,nom / (g_r ω_T,meas)`, Remark III.2.
-    ConstantPower,
-}
-
-impl Regime3Law {
-    /// Parses the `regime3_law` parameter.
-    pub fn parse(text: &str) -> Result<Self, ParamError> {
-        match text {
-            "constant-torque" => Ok(Regime3Law::ConstantTorque),
-            "constant-power" => Ok(Regime3Law::ConstantPower),
-            other => Err(ParamError::invalid(
-                "regime3_law",
-                "must be `constant-torque` or `constant-power`",
-                other,
-            )),
-        }
-    }
-
-    /// The parameter text.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Regime3Law::ConstantTorque => "constant-torque",
-            Regime3Law::ConstantPower => "constant-power",
-        }
-    }
-}
-
-/// What the pitch system is asked to do. The pitch itself is ideal (A.2) and lives in the plant.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub enum PitchMode {
-    /// Hold β_opt (regime II).
-    Optimal,
-    /// Pitch so that ω_M does not exceed ω_M,nom (regime III).
-    LimitRatedSpeed,
-    /// Standstill or idling (regimes I and IV): no torque, the rotor held at this generator
-    /// speed [rad/s].
-    Hold(f64),
-}
-
-/// What the controller measures.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Measurement {
-    /// Measured wind speed v_W,meas [m/s].
-    pub wind_speed: f64,
-    /// Measured generator speed ω_M,meas [rad/s].
-    pub generator_speed: f64,
-}
-
-/// The controller's output for one control period.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TorqueCommand {
-    /// The regime the measured wind speed falls in.
-    pub regime: Regime,
-    /// m_M,ref [N m], negative while generating.
-    pub torque_ref: f64,
-    /// The pitch request.
-    pub pitch: PitchMode,
-}
+use crate::model::regime::{Regime, Regime3Law};
+use crate::model::signals::{Measurement, PitchMode, TorqueCommand};
+use crate::model::turbine::Turbine;
 
 /// The regime controller's parameters, fixed at start-up (the controller has no other state).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -219,7 +108,7 @@ impl RegimeController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::turbine::TurbineParams;
+    use crate::model::turbine::TurbineParams;
 
     #[test]
     fn half_open_intervals() {

@@ -5,8 +5,8 @@ use std::path::Path;
 
 use thiserror::Error;
 
-use crate::control::{Regime, Regime3Law};
-use crate::cp::{CpError, CpSurface, CpTable, Mpp, bisect, find_mpp, golden_max};
+use crate::model::cp::{CpError, CpSurface, CpTable, Mpp, bisect, find_mpp, golden_max};
+use crate::model::regime::{Regime, Regime3Law};
 use crate::params::{ParamError, require_non_negative, require_positive};
 
 crate::parameter_struct! {
@@ -481,7 +481,7 @@ mod tests {
             let l = 2.0 + i as f64 * 0.05;
             text.push_str(&format!("{l}"));
             for b in &betas {
-                text.push_str(&format!(",{}", crate::cp::slootweg_2003(l, *b)));
+                text.push_str(&format!(",{}", crate::model::cp::slootweg_2003(l, *b)));
             }
             text.push('\n');
         }

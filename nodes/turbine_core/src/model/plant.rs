@@ -3,8 +3,8 @@
 
 use nalgebra::Vector2;
 
-use crate::control::{PitchMode, TorqueCommand};
-use crate::turbine::Turbine;
+use crate::model::signals::{PitchMode, TorqueCommand};
+use crate::model::turbine::Turbine;
 
 crate::parameter_struct! {
     /// Parameters of the generator plant alone: the controller never sees γ.
@@ -20,7 +20,7 @@ impl PlantParams {
     pub fn validate(
         &self,
         turbine: &Turbine,
-    ) -> Result<crate::turbine::OperatingPoint, crate::turbine::ModelError> {
+    ) -> Result<crate::model::turbine::OperatingPoint, crate::model::turbine::ModelError> {
         crate::params::require_positive("gamma", self.gamma)?;
         turbine.operating_point(self.gamma)
     }
@@ -56,7 +56,7 @@ pub struct GammaPlant {
 
 impl GammaPlant {
     /// A plant with the turbine's parameters and deviation factor `gamma` (validated by the
-    /// caller through [`crate::turbine::TurbineParams::validate`] or here: γ must be > 0).
+    /// caller through [`crate::model::turbine::TurbineParams::validate`] or here: γ must be > 0).
     pub fn new(turbine: Turbine, gamma: f64) -> Self {
         let substeps = turbine.params().plant_substeps.max(1) as usize;
         GammaPlant {
@@ -205,14 +205,14 @@ impl GammaPlant {
         if net(beta_max) > 0.0 {
             return beta_max;
         }
-        crate::cp::bisect(net, beta_opt, beta_max)
+        crate::model::cp::bisect(net, beta_opt, beta_max)
     }
 
     /// The steady state a sample starts from when no earlier state is known (at the start of a
     /// series and after a gap): the regime's equilibrium, ω_M = g_r λ*_γ v / r in II,
     /// ω_M,nom in III and IV, the MPPT speed in I.
     pub fn initial_state(&self, wind: f64, lambda_star: f64) -> PlantState {
-        use crate::control::Regime;
+        use crate::model::regime::Regime;
         let t = &self.turbine;
         let p = t.params();
         let w = match t.regime(wind) {
@@ -230,7 +230,9 @@ impl GammaPlant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{Measurement, Regime, RegimeController};
+    use crate::control::RegimeController;
+    use crate::model::regime::Regime;
+    use crate::model::signals::Measurement;
 
     #[test]
     fn gamma_is_validated() {

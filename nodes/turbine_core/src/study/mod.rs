@@ -1,13 +1,17 @@
 //! The paper's annual-energy study: the steady-state method (16)–(19) and the dynamic closed loop
 //! (6)+(7) through the whole wind series, for a list of γ.
 
+pub mod books;
+pub mod report;
+
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::accounting::{EnergyLedger, LedgerError};
-use crate::control::{Measurement, RegimeController, TorqueCommand};
-use crate::plant::{GammaPlant, PlantState};
-use crate::turbine::{ModelError, OperatingPoint, Turbine};
+use crate::control::RegimeController;
+use crate::model::plant::{GammaPlant, PlantState};
+use crate::model::signals::{Measurement, TorqueCommand};
+use crate::model::turbine::{ModelError, OperatingPoint, Turbine};
 use crate::wind::Series;
 
 /// How energy is computed.

@@ -4,6 +4,8 @@
 //! the parameter descriptions, whose initialisers are the defaults, and which can be listed and set
 //! by name with ROS 2 parameter values (the same values a `--params-file` or `-p name:=value` gives).
 
+pub mod file;
+
 use std::fmt;
 
 use thiserror::Error;
