@@ -14,6 +14,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EnergyReport.msg"
   "msg/StudyProgress.msg"
   "msg/RecorderProgress.msg"
+  "msg/GammaEstimate.msg"
+  "msg/MonitorSample.msg"
   DEPENDENCIES std_msgs builtin_interfaces)
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -90,6 +90,8 @@ mod tests {
             measured_speed: 8.25,
             true_speed: 8.5,
             duration: 600.0,
+            turbulence_intensity: 0.1,
+            turbulence_seed: 3,
         };
         let bytes = to_cdr(&w);
         assert_eq!(&bytes[..4], &HEADER_LE);

@@ -35,6 +35,23 @@ impl<T: RosType, const N: usize> RosType for [T; N] {
     }
 }
 
+impl<T: RosType> RosType for Vec<T> {
+    fn ros_type() -> String {
+        format!("{}[]", T::ros_type())
+    }
+}
+
+/// The ROS 2 `byte` type (an octet in CDR, like `uint8`, but its own name in `.msg` files).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Byte(pub u8);
+
+impl RosType for Byte {
+    fn ros_type() -> String {
+        "byte".to_string()
+    }
+}
+
 /// A ROS 2 message type.
 pub trait RosMessage: Serialize + for<'de> Deserialize<'de> + Clone + 'static {
     /// Package, e.g. `turbine_msgs`.
@@ -100,6 +117,13 @@ pub mod std_definitions {
     pub const HEADER: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
     /// `rosgraph_msgs/msg/Clock`.
     pub const CLOCK: &str = "builtin_interfaces/Time clock\n";
+    /// `diagnostic_msgs/msg/KeyValue`.
+    pub const KEY_VALUE: &str = "string key\nstring value\n";
+    /// `diagnostic_msgs/msg/DiagnosticStatus`.
+    pub const DIAGNOSTIC_STATUS: &str = "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\n\
+        byte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n";
+    /// `diagnostic_msgs/msg/DiagnosticArray`.
+    pub const DIAGNOSTIC_ARRAY: &str = "std_msgs/Header header\nDiagnosticStatus[] status\n";
 }
 
 ros_message! {
@@ -187,6 +211,10 @@ ros_message! {
         true_speed: f64,
         /// Duration [s].
         duration: f64,
+        /// Turbulence intensity σ/mean of the synthesised wind (0: none).
+        turbulence_intensity: f64,
+        /// Seed of the turbulence.
+        turbulence_seed: u64,
     }
 }
 
@@ -201,8 +229,18 @@ ros_message! {
         sequence: u64,
         /// Control step within the sample (0: the starting state).
         step: u32,
-        /// ω_M [rad/s].
+        /// Whether the state ends a control period under a command.
+        commanded: bool,
+        /// Wind sample of the state the period began at.
+        period_sequence: u64,
+        /// Control step of the state the period began at.
+        period_step: u32,
+        /// ω_M as measured [rad/s].
         generator_speed: f64,
+        /// ω_M, true [rad/s].
+        true_generator_speed: f64,
+        /// The anemometer's reading for the controller [m/s].
+        measured_wind_speed: f64,
         /// m_M [N m].
         machine_torque: f64,
         /// β [°].
@@ -213,6 +251,8 @@ ros_message! {
         power_coefficient: f64,
         /// −ω_M m_M [W].
         power: f64,
+        /// The power meter's reading [W].
+        measured_power: f64,
     }
 }
 
@@ -280,6 +320,8 @@ ros_message! {
         fast_forwarded: f64,
         /// Whether the loop had settled at the end.
         settled: bool,
+        /// Mean m_M / m_M,ref over the periods with torque (0: none).
+        torque_factor: f64,
     }
 }
 
@@ -343,6 +385,116 @@ ros_message! {
     }
 }
 
+ros_message! {
+    /// The torque monitor's estimate after one generator state.
+    GammaEstimate = "turbine_msgs", include_str!("../../turbine_msgs/msg/GammaEstimate.msg");
+    consts {
+        /// No deviation detected.
+        LEVEL_OK: u8 = 0,
+        /// A deviation is detected.
+        LEVEL_WARN: u8 = 1,
+        /// A deviation is detected and the compensation is at its limit.
+        LEVEL_ERROR: u8 = 2,
+        /// No usable measurement yet.
+        LEVEL_STALE: u8 = 3,
+    }
+    {
+        /// Simulated time of the state.
+        header: Header,
+        /// Wind sample of the state.
+        sequence: u64,
+        /// Control step of the state.
+        step: u32,
+        /// γ̂.
+        gamma_hat: f64,
+        /// Standard deviation of γ̂.
+        gamma_std: f64,
+        /// CUSUM statistic.
+        statistic: f64,
+        /// Alarm state (LEVEL_*).
+        alarm: u8,
+        /// Whether this state updated the estimate.
+        updated: bool,
+    }
+}
+
+ros_message! {
+    /// The torque monitor's summary of one wind sample.
+    MonitorSample = "turbine_msgs", include_str!("../../turbine_msgs/msg/MonitorSample.msg");
+    consts {}
+    {
+        /// Simulated time at the end of the sample.
+        header: Header,
+        /// Wind sample.
+        sequence: u64,
+        /// γ̂ after the sample.
+        gamma_hat: f64,
+        /// Its standard deviation.
+        gamma_std: f64,
+        /// Alarm state at the end (GammaEstimate::LEVEL_*).
+        alarm: u8,
+        /// Measurements that updated the estimate.
+        updates: u32,
+        /// Times of the alarms raised [s].
+        alarm_times: Vec<f64>,
+        /// Their levels.
+        alarm_levels: Vec<u8>,
+        /// γ̂ at each.
+        alarm_gamma_hats: Vec<f64>,
+    }
+}
+
+ros_message! {
+    /// `diagnostic_msgs/msg/KeyValue`.
+    KeyValue = "diagnostic_msgs", std_definitions::KEY_VALUE;
+    consts {}
+    {
+        /// Label.
+        key: String,
+        /// Value.
+        value: String,
+    }
+}
+
+ros_message! {
+    /// `diagnostic_msgs/msg/DiagnosticStatus`: one component's state.
+    DiagnosticStatus = "diagnostic_msgs", std_definitions::DIAGNOSTIC_STATUS;
+    consts {
+        /// OK.
+        OK: u8 = 0,
+        /// Warning.
+        WARN: u8 = 1,
+        /// Error.
+        ERROR: u8 = 2,
+        /// Stale.
+        STALE: u8 = 3,
+    }
+    {
+        /// Level (OK … STALE).
+        level: Byte,
+        /// What is reported on.
+        name: String,
+        /// A description of the state.
+        message: String,
+        /// The hardware's unique name.
+        hardware_id: String,
+        /// Values.
+        values: Vec<KeyValue>,
+    }
+}
+
+ros_message! {
+    /// `diagnostic_msgs/msg/DiagnosticArray`, published on `/diagnostics`.
+    DiagnosticArray = "diagnostic_msgs", std_definitions::DIAGNOSTIC_ARRAY;
+    consts {}
+    {
+        /// Time stamp.
+        header: Header,
+        /// The components reported on.
+        status: Vec<DiagnosticStatus>,
+    }
+}
+
 /// Regime number in messages (TorqueCommand::REGIME_*), from 0-based index I = 0 … IV = 3.
 pub fn regime_code(index: usize) -> u8 {
     index as u8 + 1
@@ -370,6 +522,14 @@ fn known_definition(ty: &str) -> Option<(&'static str, &'static str)> {
     match ty {
         "std_msgs/Header" => Some(("std_msgs/Header", std_definitions::HEADER)),
         "builtin_interfaces/Time" => Some(("builtin_interfaces/Time", std_definitions::TIME)),
+        // Within diagnostic_msgs, its types are named without the package.
+        "DiagnosticStatus" | "diagnostic_msgs/DiagnosticStatus" => Some((
+            "diagnostic_msgs/DiagnosticStatus",
+            std_definitions::DIAGNOSTIC_STATUS,
+        )),
+        "KeyValue" | "diagnostic_msgs/KeyValue" => {
+            Some(("diagnostic_msgs/KeyValue", std_definitions::KEY_VALUE))
+        }
         _ => None,
     }
 }
@@ -419,6 +579,18 @@ mod tests {
 
     fn check<M: RosMessage>() {
         let (fields, consts) = parse_msg(M::DEFINITION);
+        // A type of the message's own package may be written without the package.
+        let primitive = |t: &str| t.chars().next().is_some_and(|c| c.is_ascii_lowercase());
+        let fields: Vec<(String, String)> = fields
+            .into_iter()
+            .map(|(n, t)| {
+                if t.contains('/') || primitive(&t) {
+                    (n, t)
+                } else {
+                    (n, format!("{}/{t}", M::PACKAGE))
+                }
+            })
+            .collect();
         let rust: Vec<(String, String)> = M::fields()
             .into_iter()
             .map(|(n, t)| (n.to_string(), t))
@@ -437,7 +609,7 @@ mod tests {
             .into_iter()
             .map(|(t, n, v)| {
                 let rust_ty = match t.as_str() {
-                    "uint8" => "u8",
+                    "uint8" | "byte" => "u8",
                     "uint32" => "u32",
                     "float64" => "f64",
                     other => panic!("constant type {other} not mapped"),
@@ -462,6 +634,11 @@ mod tests {
         check::<EnergyReport>();
         check::<StudyProgress>();
         check::<RecorderProgress>();
+        check::<GammaEstimate>();
+        check::<MonitorSample>();
+        check::<KeyValue>();
+        check::<DiagnosticStatus>();
+        check::<DiagnosticArray>();
         check::<Header>();
         check::<Time>();
         check::<Clock>();
@@ -503,6 +680,7 @@ mod tests {
         assert!(size(&GeneratorState::default()) < 300);
         assert!(size(&TorqueCommand::default()) < 300);
         assert!(size(&SampleEnergy::default()) < 300);
+        assert!(size(&GammaEstimate::default()) < 300);
     }
 
     #[test]

@@ -3,8 +3,9 @@
 //! `ros2msg` schema text and its fields.
 
 use crate::{
-    Clock, EnergyReport, GeneratorState, Header, RecorderProgress, RosMessage, SampleEnergy,
-    StudyProgress, Time, TorqueCommand, WindSample, schema_text,
+    Clock, DiagnosticArray, EnergyReport, GammaEstimate, GeneratorState, Header, MonitorSample,
+    RecorderProgress, RosMessage, SampleEnergy, StudyProgress, Time, TorqueCommand, WindSample,
+    schema_text,
 };
 
 /// A message type known at run time.
@@ -34,6 +35,9 @@ known! {
     EnergyReport => "turbine_msgs/msg/EnergyReport",
     StudyProgress => "turbine_msgs/msg/StudyProgress",
     RecorderProgress => "turbine_msgs/msg/RecorderProgress",
+    GammaEstimate => "turbine_msgs/msg/GammaEstimate",
+    MonitorSample => "turbine_msgs/msg/MonitorSample",
+    DiagnosticArray => "diagnostic_msgs/msg/DiagnosticArray",
     Clock => "rosgraph_msgs/msg/Clock",
     Header => "std_msgs/msg/Header",
     Time => "builtin_interfaces/msg/Time",

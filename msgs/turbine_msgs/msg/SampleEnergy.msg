@@ -18,3 +18,6 @@ float64 gamma
 uint32 control_steps
 float64 fast_forwarded
 bool settled
+# The true torque deviation over the sample: the mean of m_M / m_M,ref over its control periods
+# with torque (what the torque monitor estimates; 0 when no torque was asked for).
+float64 torque_factor

@@ -15,3 +15,8 @@ float64 measured_speed
 float64 true_speed
 # Duration of the sample [s].
 float64 duration
+# Turbulence the plants synthesise at the control period on top of this 10-min mean (dynamic
+# method; Kaimal spectrum, IEC 61400-1): intensity sigma/mean (0: none, the paper's method) and
+# the seed, so that every plant and the in-process study get the same turbulent wind.
+float64 turbulence_intensity
+uint64 turbulence_seed

@@ -116,7 +116,8 @@ impl GammaPlant {
         Vector2::new(dw, -w * m_m)
     }
 
-    /// Integrates one control period `dt` [s] with the command held (zero-order hold).
+    /// Integrates one control period `dt` [s] with the command held (zero-order hold) and
+    /// m_M = γ m_M,ref.
     pub fn step(
         &self,
         state: &mut PlantState,
@@ -124,8 +125,21 @@ impl GammaPlant {
         wind: f64,
         dt: f64,
     ) -> PlantOutput {
-        let m_m = self.machine_torque(cmd.torque_ref);
-        if let PitchMode::Hold(speed) = cmd.pitch {
+        self.integrate(state, self.machine_torque(cmd.torque_ref), cmd.pitch, wind, dt)
+    }
+
+    /// Integrates one control period `dt` [s] with the machine torque `m_m` [N m] held: the
+    /// drive train alone, for a machine torque that deviates from γ m_M,ref in other ways too
+    /// (the fault scenarios).
+    pub fn integrate(
+        &self,
+        state: &mut PlantState,
+        m_m: f64,
+        pitch: PitchMode,
+        wind: f64,
+        dt: f64,
+    ) -> PlantOutput {
+        if let PitchMode::Hold(speed) = pitch {
             // The ideal pitch (and brake) holds the rotor; the torque reference is zero here.
             state.generator_speed = speed;
             let e = -speed * m_m * dt;
@@ -140,12 +154,12 @@ impl GammaPlant {
         let w_nom = self.turbine.rated_generator_speed();
         let mut x = Vector2::new(state.generator_speed, 0.0);
         for _ in 0..self.substeps {
-            let k1 = self.derivative(&x, m_m, wind, cmd.pitch);
-            let k2 = self.derivative(&(x + k1 * (h / 2.0)), m_m, wind, cmd.pitch);
-            let k3 = self.derivative(&(x + k2 * (h / 2.0)), m_m, wind, cmd.pitch);
-            let k4 = self.derivative(&(x + k3 * h), m_m, wind, cmd.pitch);
+            let k1 = self.derivative(&x, m_m, wind, pitch);
+            let k2 = self.derivative(&(x + k1 * (h / 2.0)), m_m, wind, pitch);
+            let k3 = self.derivative(&(x + k2 * (h / 2.0)), m_m, wind, pitch);
+            let k4 = self.derivative(&(x + k3 * h), m_m, wind, pitch);
             x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-            if cmd.pitch == PitchMode::LimitRatedSpeed && x[0] > w_nom {
+            if pitch == PitchMode::LimitRatedSpeed && x[0] > w_nom {
                 x[0] = w_nom;
             }
             // The rotor does not turn backwards.
@@ -189,11 +203,15 @@ impl GammaPlant {
     /// The pitch angle β [°] the ideal pitch sets at this state: β_opt, or the angle that
     /// balances the torques at ω_M,nom when it holds the speed there.
     pub fn pitch_angle(&self, state: &PlantState, cmd: &TorqueCommand, wind: f64) -> f64 {
+        self.pitch_angle_for(state, self.machine_torque(cmd.torque_ref), cmd.pitch, wind)
+    }
+
+    /// As [`GammaPlant::pitch_angle`], for a machine torque `m_m` [N m] given directly.
+    pub fn pitch_angle_for(&self, state: &PlantState, m_m: f64, pitch: PitchMode, wind: f64) -> f64 {
         let t = &self.turbine;
         let beta_opt = t.mpp().beta_opt_deg;
         let w_nom = t.rated_generator_speed();
-        let m_m = self.machine_torque(cmd.torque_ref);
-        if cmd.pitch != PitchMode::LimitRatedSpeed
+        if pitch != PitchMode::LimitRatedSpeed
             || state.generator_speed < w_nom * (1.0 - 1e-9)
             || self.net_torque_at_optimal_pitch(w_nom, wind, m_m) <= 0.0
         {

@@ -56,6 +56,10 @@ crate::parameter_struct! {
         /// Settling tolerance of the fast-forward: relative change of ω_M over one control
         /// period, and relative torque imbalance.
         fast_forward_tolerance: f64 = 1e-6,
+        /// The converter's current limit as a torque [1, relative to the rated generator
+        /// torque]: a compensating controller (`compensate`) never asks for more than
+        /// `max_torque_pu · m_M,nom`.
+        max_torque_pu: f64 = 1.1,
     }
 }
 
@@ -110,6 +114,14 @@ impl TurbineParams {
             ));
         }
         require_positive("fast_forward_tolerance", self.fast_forward_tolerance)?;
+        crate::params::require_finite("max_torque_pu", self.max_torque_pu)?;
+        if !(self.max_torque_pu >= 1.0) {
+            return Err(ParamError::invalid(
+                "max_torque_pu",
+                "must be >= 1 (below the rated torque regime III could not be held)",
+                self.max_torque_pu,
+            ));
+        }
         Ok(())
     }
 }
