@@ -3,6 +3,7 @@
 
 mod bad_input;
 mod bags;
+mod faults;
 mod foxglove;
 mod interop;
 mod live;

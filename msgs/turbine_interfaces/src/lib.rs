@@ -243,6 +243,8 @@ ros_message! {
         measured_wind_speed: f64,
         /// m_M [N m].
         machine_torque: f64,
+        /// The torque reference in effect [N m].
+        torque_setpoint: f64,
         /// β [°].
         pitch: f64,
         /// λ.
@@ -292,6 +294,8 @@ ros_message! {
         pitch_mode: u8,
         /// [rad/s] with PITCH_HOLD.
         hold_speed: f64,
+        /// Factor of the compensation (1: none).
+        torque_scale: f64,
     }
 }
 

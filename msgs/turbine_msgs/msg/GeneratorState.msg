@@ -24,6 +24,9 @@ float64 true_generator_speed
 float64 measured_wind_speed
 # Actual machine torque m_M = gamma * m_M,ref [N m].
 float64 machine_torque
+# The torque reference in effect during the period that ended here [N m] (the converter's
+# setpoint, as a SCADA system logs it; 0 before any command).
+float64 torque_setpoint
 # Pitch angle beta [deg].
 float64 pitch
 # Tip-speed ratio lambda and power coefficient c_P at this state.

@@ -22,3 +22,7 @@ float64 torque_ref
 # What the ideal pitch is asked to do; hold_speed [rad/s] with PITCH_HOLD.
 uint8 pitch_mode
 float64 hold_speed
+# Factor the compensation applied to the regime's torque law (1 / gamma_hat, the reference then
+# limited to max_torque_pu * m_M,nom); 1 without compensation. The steady-state method's plant
+# finds the settled state of the law it describes.
+float64 torque_scale

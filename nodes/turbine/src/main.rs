@@ -14,7 +14,10 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use turbine_core::params::Parameters;
 use turbine_core::params::file::{ParamsFile, parse_value_text};
-use turbine_core::study::report::{Report, compare_measured};
+use turbine_core::faults::FaultScenario;
+use turbine_core::monitor::MonitorParams;
+use turbine_core::study::closed_loop::{Extensions, run_extended_study, wind_model_name};
+use turbine_core::study::report::{Report, ScenarioInfo, compare_measured};
 use turbine_core::wind::{ReadOptions, Series};
 use turbine_core::{Method, Turbine, TurbineParams, run_study};
 
@@ -154,6 +157,24 @@ struct StudyArgs {
     /// Name of the measured power column. Detected when unambiguous.
     #[arg(long, value_name = "C")]
     measured_column: Option<String>,
+    /// Fault scenario (YAML: torque scale steps/ramps, offsets, thermal drift; sensor and
+    /// power-meter errors; command delay and loss). See the README's "Fault scenarios".
+    #[arg(long, value_name = "FILE")]
+    faults: Option<PathBuf>,
+    /// The controller divides its torque reference by the torque monitor's γ̂ (limited to
+    /// `max_torque_pu`); the report shows what comes back.
+    #[arg(long)]
+    compensate: bool,
+    /// Run without the torque monitor (the paper's study alone).
+    #[arg(long, conflicts_with = "compensate")]
+    no_monitor: bool,
+    /// Turbulence intensity of a Kaimal (IEC 61400-1) wind synthesised at the control period
+    /// around each 10-min mean (dynamic method; 0: the paper's held means).
+    #[arg(long, value_name = "TI", default_value = "0")]
+    turbulence_intensity: f64,
+    /// Seed of the turbulence.
+    #[arg(long, value_name = "N", default_value = "1")]
+    turbulence_seed: u64,
     /// Write the JSON report here (`-` for standard output).
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -201,12 +222,18 @@ fn main() -> ExitCode {
     }
 }
 
-/// Applies the parameters file, `-p` overrides and `--p-nom` to the defaults.
-fn turbine_params(args: &StudyArgs) -> Result<TurbineParams> {
+/// Applies the parameters file, `-p` overrides and `--p-nom` to the defaults: the model's and
+/// the torque monitor's parameters.
+fn turbine_params(args: &StudyArgs) -> Result<(TurbineParams, MonitorParams)> {
     let mut params = TurbineParams::default();
+    let mut monitor = MonitorParams::default();
     if let Some(path) = &args.params {
         let file = ParamsFile::read(path)?;
-        file.apply(&mut params, &args.node, turbine_core::ROS_STANDARD_PARAMS)?;
+        file.apply_all(
+            &mut [&mut params, &mut monitor],
+            &args.node,
+            turbine_core::ROS_STANDARD_PARAMS,
+        )?;
     }
     for item in &args.param {
         let (name, value) = item
@@ -214,10 +241,16 @@ fn turbine_params(args: &StudyArgs) -> Result<TurbineParams> {
             .or_else(|| item.split_once('='))
             .with_context(|| format!("-p `{item}`: expected NAME:=VALUE"))?;
         let value = parse_value_text(name, value)?;
-        params
+        if !monitor
             .set_known(name, &value)
-            .with_context(|| format!("-p `{item}`"))?;
+            .with_context(|| format!("-p `{item}`"))?
+        {
+            params
+                .set_known(name, &value)
+                .with_context(|| format!("-p `{item}`"))?;
+        }
     }
+    monitor.validate()?;
     match args.p_nom.as_deref() {
         None => {}
         Some("cp") => params.rated_power_from_cp = true,
@@ -228,7 +261,7 @@ fn turbine_params(args: &StudyArgs) -> Result<TurbineParams> {
             params.rated_power_from_cp = false;
         }
     }
-    Ok(params)
+    Ok((params, monitor))
 }
 
 fn read_series(
@@ -243,7 +276,7 @@ fn read_series(
 }
 
 fn study(args: StudyArgs) -> Result<()> {
-    let params = turbine_params(&args)?;
+    let (params, monitor) = turbine_params(&args)?;
     let turbine = Turbine::new(params)?;
     let mut options = ReadOptions::wind();
     options.time_column = args.time_column.clone();
@@ -272,8 +305,40 @@ fn study(args: StudyArgs) -> Result<()> {
         MethodArg::SteadyState => Method::SteadyState,
         MethodArg::Dynamic => Method::Dynamic,
     };
-    let study = run_study(&turbine, &wind, &args.gamma, method)?;
-    let mut report = Report::new(&turbine, &wind, &study);
+    let scenario = match &args.faults {
+        Some(path) => {
+            let s = FaultScenario::load(path)?;
+            s.validate_for(&wind, &turbine, &args.gamma)?;
+            s
+        }
+        None => FaultScenario::default(),
+    };
+    if !(args.turbulence_intensity >= 0.0 && args.turbulence_intensity <= 1.0) {
+        bail!(
+            "--turbulence-intensity must be between 0 and 1, got {}",
+            args.turbulence_intensity
+        );
+    }
+    if args.turbulence_intensity > 0.0 && method != Method::Dynamic {
+        bail!("--turbulence-intensity needs --method dynamic (the steady-state method has no control period)");
+    }
+    let ext = Extensions {
+        scenario,
+        monitor: (!args.no_monitor).then_some(monitor),
+        compensate: args.compensate,
+        turbulence_intensity: args.turbulence_intensity,
+        turbulence_seed: args.turbulence_seed,
+    };
+    let mut report = if args.no_monitor && ext.is_paper() {
+        let study = run_study(&turbine, &wind, &args.gamma, method)?;
+        Report::new(&turbine, &wind, &study)
+    } else {
+        run_extended_study(&turbine, &wind, &args.gamma, method, &ext)?.report(
+            &turbine,
+            &wind,
+            scenario_info(args.faults.as_deref(), &ext),
+        )
+    };
     if let Some(path) = &args.measured {
         let mut options = ReadOptions::power();
         options.value_column = args.measured_column.clone();
@@ -300,6 +365,18 @@ fn study(args: StudyArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// What the report says of the scenario.
+fn scenario_info(faults: Option<&Path>, ext: &Extensions) -> ScenarioInfo {
+    ScenarioInfo {
+        faults: faults.map(|p| p.display().to_string()),
+        seed: ext.scenario.seed,
+        compensate: ext.compensate,
+        wind_model: wind_model_name(ext.turbulence_intensity).to_string(),
+        turbulence_intensity: ext.turbulence_intensity,
+        turbulence_seed: ext.turbulence_seed,
+    }
 }
 
 fn param(cmd: ParamCommand) -> Result<()> {

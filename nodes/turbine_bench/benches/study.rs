@@ -3,6 +3,8 @@
 //! `cargo bench -p turbine_bench --bench study`
 
 use criterion::{Criterion, criterion_main};
+use turbine_core::monitor::MonitorParams;
+use turbine_core::study::closed_loop::{Extensions, run_extended_study};
 use turbine_core::wind::{ReadOptions, Series};
 use turbine_core::{Method, Turbine, data, run_study};
 
@@ -29,6 +31,34 @@ fn benches(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("dynamic year x 4 gamma (Ts = 1 s, fast-forward)", |b| {
         b.iter(|| run_study(&turbine, &wind, &GAMMAS, Method::Dynamic).unwrap())
+    });
+    group.finish();
+    // The same with the torque monitor (the default of `turbine study` and the node set).
+    let monitored = Extensions {
+        monitor: Some(MonitorParams::default()),
+        ..Extensions::default()
+    };
+    c.bench_function("steady-state year x 4 gamma, monitor", |b| {
+        b.iter(|| {
+            run_extended_study(&turbine, &wind, &GAMMAS, Method::SteadyState, &monitored).unwrap()
+        })
+    });
+    let mut group = c.benchmark_group("dynamic");
+    group.sample_size(10);
+    group.bench_function("dynamic year x 4 gamma (fast-forward), monitor", |b| {
+        b.iter(|| {
+            run_extended_study(&turbine, &wind, &GAMMAS, Method::Dynamic, &monitored).unwrap()
+        })
+    });
+    // Turbulence: nothing settles, every one of the 31.5 M control periods per γ is integrated.
+    let turbulent = Extensions {
+        turbulence_intensity: 0.1,
+        ..monitored.clone()
+    };
+    group.bench_function("turbulent dynamic year x 4 gamma (TI 0.1), monitor", |b| {
+        b.iter(|| {
+            run_extended_study(&turbine, &wind, &GAMMAS, Method::Dynamic, &turbulent).unwrap()
+        })
     });
     group.finish();
 }

@@ -3,6 +3,10 @@
 //!
 //! Sign convention (the paper's): a generating machine torque is negative, `m_M < 0`.
 
+pub mod compensation;
+
+pub use compensation::Compensation;
+
 use crate::model::regime::{Regime, Regime3Law};
 use crate::model::signals::{Measurement, PitchMode, TorqueCommand};
 use crate::model::turbine::Turbine;

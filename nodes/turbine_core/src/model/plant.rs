@@ -192,8 +192,28 @@ impl GammaPlant {
         period: f64,
         tolerance: f64,
     ) -> bool {
+        self.is_settled_for(
+            state,
+            self.machine_torque(cmd.torque_ref),
+            cmd.pitch,
+            wind,
+            period,
+            tolerance,
+        )
+    }
+
+    /// As [`GammaPlant::is_settled`], for a machine torque `m_m` [N m] given directly.
+    pub fn is_settled_for(
+        &self,
+        state: &PlantState,
+        m_m: f64,
+        pitch: PitchMode,
+        wind: f64,
+        period: f64,
+        tolerance: f64,
+    ) -> bool {
         let x = Vector2::new(state.generator_speed, 0.0);
-        let d = self.derivative(&x, self.machine_torque(cmd.torque_ref), wind, cmd.pitch);
+        let d = self.derivative(&x, m_m, wind, pitch);
         let scale = state
             .generator_speed
             .max(1e-3 * self.turbine.rated_generator_speed());

@@ -169,6 +169,42 @@ impl ParamsFile {
         }
         Ok(())
     }
+
+    /// As [`ParamsFile::apply`] for several parameter sets: each value goes to the first set
+    /// that knows its name; a name none knows (and not in `foreign`) is an error.
+    pub fn apply_all(
+        &self,
+        targets: &mut [&mut dyn crate::params::Parameters],
+        fq_node_name: &str,
+        foreign: &[&str],
+    ) -> Result<(), ApplyError> {
+        for (name, value) in self.params_for(fq_node_name) {
+            let mut known = false;
+            for target in targets.iter_mut() {
+                if target.set(&name, &value).map_err(|source| ApplyError {
+                    path: self.path.clone(),
+                    source,
+                })? {
+                    known = true;
+                    break;
+                }
+            }
+            if !known && !foreign.contains(&name.as_str()) {
+                return Err(ApplyError {
+                    path: self.path.clone(),
+                    source: crate::params::ParamError::Unknown {
+                        name,
+                        known: targets
+                            .iter()
+                            .flat_map(|t| t.names())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    },
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 fn key_text(key: &Yaml) -> Option<String> {

@@ -7,6 +7,8 @@ use thiserror::Error;
 use crate::accounting::{EnergyLedger, LedgerError};
 use crate::model::regime::Regime;
 use crate::model::turbine::{ModelError, Turbine};
+use crate::monitor::Alarm;
+use crate::study::graph::SampleSummary;
 use crate::study::{DynamicStats, GammaRun, Method, Study, StudyError, run_gamma};
 use crate::wind::Series;
 
@@ -202,6 +204,89 @@ impl TurbineBooks {
             energy_by_regime_wh: self.ledger.by_regime_wh(),
             dynamic: (self.method == Method::Dynamic).then_some(self.stats),
         })
+    }
+}
+
+/// What the monitor's books need of a plant's sample energy: the true torque deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleTruth {
+    /// Wind sample.
+    pub sequence: u64,
+    /// Simulated time at its end [Unix s].
+    pub end_time: f64,
+    /// False for a missing sample.
+    pub valid: bool,
+    /// Mean m_M / m_M,ref over its periods with torque (0: none).
+    pub torque_factor: f64,
+}
+
+/// One sample of the monitor's books: the estimate after it against the truth.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MonitorPoint {
+    /// Simulated time at the end of the sample [Unix s].
+    pub time: f64,
+    /// γ̂ after the sample.
+    pub gamma_hat: f64,
+    /// Its standard deviation.
+    pub gamma_std: f64,
+    /// The true mean m_M / m_M,ref of the sample (0: no torque).
+    pub torque_factor: f64,
+}
+
+/// The torque monitor's findings over a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MonitorResult {
+    /// The last estimate.
+    pub gamma_hat: f64,
+    /// Its standard deviation.
+    pub gamma_std: f64,
+    /// RMS of γ̂ (after each sample) − the sample's true torque factor, over the samples whose
+    /// measurements updated the estimate; `None` without any.
+    pub gamma_hat_rms_error: Option<f64>,
+    /// Every alarm raised.
+    pub alarms: Vec<Alarm>,
+    /// Per valid sample: estimate and truth (for figures).
+    pub series: Vec<MonitorPoint>,
+}
+
+/// The monitor's books, kept by the accountant from the monitor's per-sample summaries and the
+/// plant's sample energies (and in-process from the same objects).
+#[derive(Clone, Debug, Default)]
+pub struct MonitorBooks {
+    result: MonitorResult,
+    squared_error: f64,
+    counted: u64,
+}
+
+impl MonitorBooks {
+    /// Books one sample: the plant's truth and the monitor's summary of the same sample.
+    pub fn record(&mut self, truth: &SampleTruth, summary: &SampleSummary) {
+        let e = summary.estimate;
+        self.result.gamma_hat = e.gamma_hat;
+        self.result.gamma_std = e.gamma_std;
+        self.result.alarms.extend(summary.alarms.iter().copied());
+        if truth.valid {
+            self.result.series.push(MonitorPoint {
+                time: truth.end_time,
+                gamma_hat: e.gamma_hat,
+                gamma_std: e.gamma_std,
+                torque_factor: truth.torque_factor,
+            });
+        }
+        if truth.valid && summary.updates > 0 && truth.torque_factor > 0.0 {
+            let d = e.gamma_hat - truth.torque_factor;
+            self.squared_error += d * d;
+            self.counted += 1;
+        }
+    }
+
+    /// The findings so far.
+    pub fn result(&self) -> MonitorResult {
+        MonitorResult {
+            gamma_hat_rms_error: (self.counted > 0)
+                .then(|| (self.squared_error / self.counted as f64).sqrt()),
+            ..self.result.clone()
+        }
     }
 }
 

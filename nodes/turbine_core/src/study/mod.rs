@@ -2,6 +2,8 @@
 //! (6)+(7) through the whole wind series, for a list of γ.
 
 pub mod books;
+pub mod closed_loop;
+pub mod graph;
 pub mod report;
 
 use serde::{Deserialize, Serialize};
@@ -55,6 +57,9 @@ pub enum StudyError {
     /// No γ given.
     #[error("no gamma values given")]
     NoGamma,
+    /// The node graph's objects refused a step (an inconsistent scenario or settings).
+    #[error("{0}")]
+    Graph(String),
 }
 
 /// Counters of a dynamic run.
@@ -140,6 +145,16 @@ impl SampleRun {
         }
     }
 
+    /// A sample already booked whole, at `energy_j` [J] (the steady-state method).
+    pub fn finished_at(wind: f64, duration: f64, energy_j: f64, settings: LoopSettings) -> Self {
+        SampleRun {
+            elapsed: duration,
+            energy_j,
+            settled: true,
+            ..SampleRun::new(wind, duration, settings)
+        }
+    }
+
     /// Whether the sample is complete.
     pub fn finished(&self) -> bool {
         self.elapsed >= self.duration
@@ -159,12 +174,36 @@ impl SampleRun {
     /// loop then has settled and fast-forward is on, books the rest of the sample at the settled
     /// power and finishes.
     pub fn apply(&mut self, plant: &GammaPlant, state: &mut PlantState, cmd: &TorqueCommand) {
-        let dt = self
-            .settings
+        self.apply_torque(
+            plant,
+            state,
+            plant.machine_torque(cmd.torque_ref),
+            cmd.pitch,
+            self.wind,
+        );
+    }
+
+    /// The length of the next control period [s] (shorter at the end of the sample).
+    pub fn next_period(&self) -> f64 {
+        self.settings
             .control_period
-            .min(self.duration - self.elapsed);
+            .min(self.duration - self.elapsed)
+    }
+
+    /// As [`SampleRun::apply`], for a machine torque `m_m` [N m] and pitch request held over
+    /// the period and the wind `wind` [m/s] of this period (turbulence: it changes from period
+    /// to period; fast-forward is then off).
+    pub fn apply_torque(
+        &mut self,
+        plant: &GammaPlant,
+        state: &mut PlantState,
+        m_m: f64,
+        pitch: crate::model::signals::PitchMode,
+        wind: f64,
+    ) -> crate::model::plant::PlantOutput {
+        let dt = self.next_period();
         let speed_before = state.generator_speed;
-        let out = plant.step(state, cmd, self.wind, dt);
+        let out = plant.integrate(state, m_m, pitch, wind, dt);
         // Settled: the last period changed ω_M by no more than the tolerance (so the command was
         // already the one the controller keeps giving) and ω_M is not moving now.
         let settled = |state: &PlantState| {
@@ -172,10 +211,11 @@ impl SampleRun {
                 .generator_speed
                 .max(1e-3 * plant.turbine().rated_generator_speed());
             (state.generator_speed - speed_before).abs() <= self.settings.tolerance * scale
-                && plant.is_settled(
+                && plant.is_settled_for(
                     state,
-                    cmd,
-                    self.wind,
+                    m_m,
+                    pitch,
+                    wind,
                     self.settings.control_period,
                     self.settings.tolerance,
                 )
@@ -185,7 +225,7 @@ impl SampleRun {
         self.steps += 1;
         if self.finished() {
             self.settled = settled(state);
-            return;
+            return out;
         }
         if self.settings.fast_forward && settled(state) {
             let rest = self.duration - self.elapsed;
@@ -196,6 +236,7 @@ impl SampleRun {
             self.elapsed = self.duration;
             self.settled = true;
         }
+        out
     }
 
     /// Energy of the sample so far [J].

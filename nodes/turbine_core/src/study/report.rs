@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 
 use crate::model::turbine::Turbine;
+use crate::study::books::MonitorResult;
 use crate::study::{DynamicStats, GammaRun, Method, Study, run_gamma};
 use crate::wind::Series;
 
@@ -198,6 +199,94 @@ pub struct GammaResult {
     pub loss_pct: f64,
     /// Loss per regime [Wh].
     pub loss_by_regime_wh: LossByRegime,
+    /// What the torque monitor found, when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monitor: Option<MonitorReport>,
+    /// The same turbine with the compensating controller, when asked for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compensation: Option<CompensationReport>,
+}
+
+/// One alarm of the torque monitor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AlarmReport {
+    /// Simulated time, ISO-8601 UTC.
+    pub at: String,
+    /// `WARN` or `ERROR`.
+    pub level: String,
+    /// The estimate then.
+    pub gamma_hat: f64,
+}
+
+/// The torque monitor's findings for one turbine.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MonitorReport {
+    /// The last estimate γ̂.
+    pub gamma_hat: f64,
+    /// Its standard deviation.
+    pub gamma_hat_std: f64,
+    /// RMS of γ̂ − the true torque factor over the samples that updated it (null: none did).
+    pub gamma_hat_rms_error: Option<f64>,
+    /// Every alarm, in time order.
+    pub alarms: Vec<AlarmReport>,
+}
+
+impl MonitorReport {
+    /// From the monitor's books.
+    pub fn of(m: &MonitorResult) -> Self {
+        MonitorReport {
+            gamma_hat: m.gamma_hat,
+            gamma_hat_std: m.gamma_std,
+            gamma_hat_rms_error: m.gamma_hat_rms_error,
+            alarms: m
+                .alarms
+                .iter()
+                .map(|a| AlarmReport {
+                    at: crate::wind::format_time((a.at * 1000.0).round() as i64),
+                    level: a.level.name().to_string(),
+                    gamma_hat: a.gamma_hat,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// What the compensation won back for one turbine.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CompensationReport {
+    /// Energy with compensation [Wh].
+    pub energy_wh: f64,
+    /// Earnings with compensation [€].
+    pub earnings_eur: f64,
+    /// Energy still lost against ideal control [Wh].
+    pub residual_loss_wh: f64,
+    /// That loss in % of the ideal energy.
+    pub residual_loss_pct: f64,
+    /// Share of the uncompensated loss won back [%]; null when there was no loss.
+    pub recovered_pct: Option<f64>,
+    /// The converter's limit the compensation worked within [× m_M,nom].
+    pub max_torque_pu: f64,
+    /// The monitor in the compensated run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monitor: Option<MonitorReport>,
+}
+
+/// The fault scenario and turbulence a study ran with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioInfo {
+    /// The scenario file; null: none (ideal torque, the power meter's default noise).
+    pub faults: Option<String>,
+    /// Its seed.
+    pub seed: u64,
+    /// Whether the controller compensated.
+    pub compensate: bool,
+    /// The wind at the rotor: `10-min means held` (the paper's) or `Kaimal turbulence
+    /// (IEC 61400-1)`.
+    pub wind_model: String,
+    /// Turbulence intensity σ/mean (0: none).
+    pub turbulence_intensity: f64,
+    /// Turbulence seed.
+    pub turbulence_seed: u64,
 }
 
 /// How far the dynamic energies are from the steady-state ones.
@@ -289,6 +378,9 @@ pub struct Report {
     /// For runs of the node set: how it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub execution: Option<Execution>,
+    /// Faults, compensation and turbulence, when the study had any of them or a monitor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<ScenarioInfo>,
 }
 
 /// Turns a run into a result line against the reference.
@@ -313,6 +405,36 @@ pub fn gamma_result(turbine: &Turbine, run: &GammaRun, reference: &GammaRun) -> 
             ii: reference.energy_by_regime_wh[1] - run.energy_by_regime_wh[1],
             iii: reference.energy_by_regime_wh[2] - run.energy_by_regime_wh[2],
         },
+        monitor: None,
+        compensation: None,
+    }
+}
+
+/// What the compensated run of a turbine won back against its uncompensated run, both against
+/// the ideal reference.
+pub fn compensation_result(
+    turbine: &Turbine,
+    uncompensated: &GammaResult,
+    compensated: &GammaRun,
+    reference: &GammaRun,
+    monitor: Option<&MonitorResult>,
+) -> CompensationReport {
+    let e = compensated.energy_wh();
+    let e_ref = reference.energy_wh();
+    let residual = e_ref - e;
+    CompensationReport {
+        energy_wh: e,
+        earnings_eur: e / 1000.0 * turbine.params().tariff_eur_per_kwh,
+        residual_loss_wh: residual,
+        residual_loss_pct: if e_ref > 0.0 {
+            100.0 * residual / e_ref
+        } else {
+            0.0
+        },
+        recovered_pct: (uncompensated.loss_wh > 0.0)
+            .then(|| 100.0 * (uncompensated.loss_wh - residual) / uncompensated.loss_wh),
+        max_torque_pu: turbine.params().max_torque_pu,
+        monitor: monitor.map(MonitorReport::of),
     }
 }
 
@@ -355,7 +477,82 @@ impl Report {
             dynamic_vs_steady_state,
             measured: None,
             execution: None,
+            scenario: None,
         }
+    }
+
+    /// The torque monitor's estimate and first alarm per γ (when it ran).
+    fn monitor_table(&self, s: &mut String) {
+        if self.results.iter().all(|r| r.monitor.is_none()) {
+            return;
+        }
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "Torque monitor (sees speed, torque reference and metered power, never γ)"
+        );
+        let _ = writeln!(
+            s,
+            "  {:>6} {:>9} {:>9} {:>10} {:>7}  first alarm",
+            "γ", "γ̂", "σ(γ̂)", "RMS error", "alarms"
+        );
+        for r in &self.results {
+            let Some(m) = &r.monitor else { continue };
+            let first = m
+                .alarms
+                .first()
+                .map_or("none".to_string(), |a| format!("{} {} (γ̂ = {:.4})", a.at, a.level, a.gamma_hat));
+            let _ = writeln!(
+                s,
+                "  {:>6} {:>9.4} {:>9.5} {:>10} {:>7}  {first}",
+                r.gamma,
+                m.gamma_hat,
+                m.gamma_hat_std,
+                m.gamma_hat_rms_error.map_or("–".into(), |e| format!("{e:.5}")),
+                m.alarms.len()
+            );
+        }
+    }
+
+    /// What the compensation won back per γ (when it ran).
+    fn compensation_table(&self, s: &mut String) {
+        if self.results.iter().all(|r| r.compensation.is_none()) {
+            return;
+        }
+        let _ = writeln!(s);
+        let limit = self
+            .results
+            .iter()
+            .find_map(|r| r.compensation.as_ref().map(|c| c.max_torque_pu))
+            .unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "Compensation (m_M,ref / γ̂, limited to {limit} m_M,nom): what came back"
+        );
+        let _ = writeln!(
+            s,
+            "  {:>6} {:>10} {:>10} {:>12} {:>10} {:>11}",
+            "γ", "E GWh", "loss %", "residual %", "earn k€", "recovered %"
+        );
+        for r in &self.results {
+            let Some(c) = &r.compensation else { continue };
+            let _ = writeln!(
+                s,
+                "  {:>6} {:>10.4} {:>10.2} {:>12.2} {:>10.1} {:>11}",
+                r.gamma,
+                c.energy_wh / 1e9,
+                r.loss_pct,
+                c.residual_loss_pct,
+                c.earnings_eur / 1e3,
+                c.recovered_pct.map_or("–".into(), |x| format!("{x:.1}"))
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  Why some loss remains: the converter's limit caps the compensated torque (regime III\n  \
+             needs m_M,nom / γ; near v_nom regime II needs up to 0.95 m_M,nom / γ), and the\n  \
+             estimate must first converge after the start and after each change."
+        );
     }
 
     /// Table II and the regime split, as text.
@@ -477,6 +674,8 @@ impl Report {
                 share_iii.map_or("–".into(), |x| format!("{x:.1}")),
             );
         }
+        self.monitor_table(&mut s);
+        self.compensation_table(&mut s);
         if let Some(cmp) = &self.dynamic_vs_steady_state {
             let _ = writeln!(s);
             let _ = writeln!(s, "Dynamic against steady-state energy");

@@ -1,0 +1,218 @@
+//! Non-ideal torque end to end, in-process: fault scenarios, the torque monitor's estimate and
+//! alarms, and what the compensating controller wins back (issue 8's targets), through
+//! `turbine study`.
+
+use serde_json::Value;
+use turbine_tests::{stderr, stdout, turbine};
+
+fn study(extra: &[&str]) -> Value {
+    let mut args = vec!["study", "--json", "-", "--quiet"];
+    args.extend_from_slice(extra);
+    let o = turbine(&args);
+    assert!(o.status.success(), "turbine {args:?}: {}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).expect("the report is JSON")
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// A scenario file in a fresh temporary directory (kept alive by the returned guard).
+fn scenario(text: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("faults.yaml");
+    std::fs::write(&path, text).unwrap();
+    (dir, path.display().to_string())
+}
+
+/// The first `rows` rows of the bundled wind year, as a file.
+fn wind_rows(rows: usize) -> (tempfile::TempDir, String) {
+    wind_rows_from(0, rows)
+}
+
+/// Rows of the bundled year up to and including the one that completes a day (144 samples) of
+/// production (regimes II and III).
+fn one_day_of_production() -> usize {
+    let text = std::fs::read_to_string(turbine_tests::data_file(
+        "la_haute_borne_R80711_2014_10min.csv",
+    ))
+    .unwrap();
+    let mut producing = 0;
+    for (i, line) in text.lines().skip(1).enumerate() {
+        let v: f64 = line.split(',').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0.0);
+        if (4.0..25.0).contains(&v) {
+            producing += 1;
+        }
+        if producing == 144 {
+            return i + 1;
+        }
+    }
+    panic!("the year has less than a day of production")
+}
+
+#[test]
+fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_production() {
+    let rows = one_day_of_production();
+    let (_dir, wind) = wind_rows(rows);
+    for method in ["steady-state", "dynamic"] {
+        let r = study(&["--wind", &wind, "--method", method, "--gamma", "1.0,0.9,0.8,0.7"]);
+        for res in r["results"].as_array().unwrap() {
+            let g = f(&res["gamma"]);
+            let m = &res["monitor"];
+            let hat = f(&m["gamma_hat"]);
+            assert!(
+                (hat - g).abs() <= 0.01 * g,
+                "{method}, γ = {g}: γ̂ = {hat} after {rows} rows: {m}"
+            );
+            // A deviation from nominal torque is an alarm; nominal torque is none.
+            let alarms = m["alarms"].as_array().unwrap();
+            assert_eq!(alarms.is_empty(), g == 1.0, "{method}, γ = {g}: {m}");
+        }
+    }
+}
+
+#[test]
+fn compensation_with_a_converter_margin_wins_back_nine_tenths_of_the_loss() {
+    // A month: the dynamic method integrates every period once the compensation acts.
+    let (_dir, wind) = wind_rows(4464);
+    for method in ["steady-state", "dynamic"] {
+        let r = study(&[
+            "--wind",
+            &wind,
+            "--method",
+            method,
+            "--compensate",
+            "-p",
+            "max_torque_pu:=1.5",
+        ]);
+        let ideal = f(&r["results"][0]["energy_wh"]);
+        for res in r["results"].as_array().unwrap() {
+            let g = f(&res["gamma"]);
+            let c = &res["compensation"];
+            let e = f(&c["energy_wh"]);
+            // Never above ideal control by more than what the meter's noise allows.
+            assert!(e <= ideal * 1.002, "{method}, γ = {g}: {e} > {ideal}");
+            if g < 1.0 {
+                let recovered = f(&c["recovered_pct"]);
+                assert!(recovered >= 90.0, "{method}, γ = {g}: {recovered} % recovered: {c}");
+            }
+        }
+    }
+}
+
+#[test]
+fn compensation_within_the_default_limit_reports_and_explains_the_residual_loss() {
+    let r = study(&["--compensate"]);
+    let res = &r["results"][3];
+    assert_eq!(f(&res["gamma"]), 0.7);
+    let c = &res["compensation"];
+    assert_eq!(f(&c["max_torque_pu"]), 1.1);
+    assert!(f(&c["residual_loss_wh"]) > 0.0, "{c}");
+    assert!(f(&c["recovered_pct"]) < 90.0, "{c}");
+    let o = turbine(&["study", "--compensate"]);
+    let text = stdout(&o);
+    assert!(text.contains("Compensation"), "{text}");
+    assert!(text.contains("Why some loss remains"), "{text}");
+}
+
+#[test]
+fn a_scale_step_mid_year_is_alarmed_within_an_hour_of_production_and_not_before() {
+    let step_at = "2014-07-01T00:00:00Z";
+    let step_s = 1_404_172_800.0;
+    let (_d, faults) = scenario(&format!("seed: 3\ntorque:\n  - at: {step_at}\n    scale: 0.9\n"));
+    // Steady-state: the year. Dynamic (every period integrated): June 21st to July 10th.
+    let (_w, around) = wind_rows_from(26_064 - 1_440, 2_880);
+    // The end of the step's first hour of production (six 10-min samples in II or III).
+    let rows = wind_table();
+    let deadline = rows
+        .iter()
+        .filter(|(t, v)| *t >= step_s && (4.0..25.0).contains(v))
+        .nth(5)
+        .map(|(t, _)| t + 600.0)
+        .unwrap();
+    for (method, wind) in [("steady-state", None), ("dynamic", Some(around.as_str()))] {
+        let mut args = vec!["--faults", faults.as_str(), "--method", method, "--gamma", "1.0"];
+        if let Some(w) = wind {
+            args.extend(["--wind", w]);
+        }
+        let r = study(&args);
+        let alarms = r["results"][0]["monitor"]["alarms"].as_array().unwrap().clone();
+        assert!(!alarms.is_empty(), "{method}: no alarm");
+        let first = alarms[0]["at"].as_str().unwrap();
+        let at = unix_s(first);
+        assert!(at >= step_s, "{method}: alarm at {first}, before the step");
+        assert!(at <= deadline, "{method}: first alarm at {first}, after {deadline}");
+        assert_eq!(alarms[0]["level"], "WARN", "{method}");
+    }
+}
+
+/// An ISO-8601 time as Unix seconds.
+fn unix_s(text: &str) -> f64 {
+    turbine_core::wind::parse_time(text).unwrap_or_else(|| panic!("not a time: {text}")) as f64 / 1000.0
+}
+
+/// (start time [Unix s], wind [m/s]; NaN when missing) of every row of the bundled year.
+fn wind_table() -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(turbine_tests::data_file(
+        "la_haute_borne_R80711_2014_10min.csv",
+    ))
+    .unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let mut c = l.split(',');
+            let t = unix_s(c.next().unwrap());
+            (t, c.next().and_then(|v| v.parse().ok()).unwrap_or(f64::NAN))
+        })
+        .collect()
+}
+
+/// `rows` rows of the bundled wind year from row `first` on (0-based), as a file.
+fn wind_rows_from(first: usize, rows: usize) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("wind.csv");
+    let text = std::fs::read_to_string(turbine_tests::data_file(
+        "la_haute_borne_R80711_2014_10min.csv",
+    ))
+    .unwrap();
+    let mut lines = text.lines();
+    let mut out = vec![lines.next().unwrap()];
+    out.extend(lines.skip(first).take(rows));
+    std::fs::write(&path, out.join("\n") + "\n").unwrap();
+    (dir, path.display().to_string())
+}
+
+#[test]
+fn a_fault_free_year_raises_no_alarm() {
+    for method in ["steady-state", "dynamic"] {
+        let r = study(&["--method", method, "--gamma", "1.0"]);
+        let m = &r["results"][0]["monitor"];
+        assert_eq!(m["alarms"].as_array().unwrap().len(), 0, "{method}: {m}");
+        assert!((f(&m["gamma_hat"]) - 1.0).abs() < 0.005, "{method}: {m}");
+    }
+}
+
+#[test]
+fn bad_scenarios_are_named_with_file_key_and_line() {
+    let cases = [
+        ("seed: 1\ntorque:\n  - scale: 0.9\n    colour: red\n", "colour", 4),
+        ("torque:\n  - at: 2030-01-01T00:00:00Z\n    scale: 0.9\n", "at", 2),
+        ("sensors:\n  wind_speed: {gain: .nan}\n", "gain", 2),
+        ("torque:\n  - scale: 5.0\n", "scale", 2),
+        ("commands:\n  loss_probability: 1.5\n", "loss_probability", 2),
+        ("torque: [\n", "", 1),
+    ];
+    for (text, key, line) in cases {
+        let (_d, path) = scenario(text);
+        let o = turbine(&["study", "--quiet", "--faults", &path]);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{text}: accepted");
+        assert!(!e.contains("panicked"), "{e}");
+        assert!(e.contains("faults.yaml"), "{text}: {e}");
+        assert!(e.contains(key), "{text}: {e}");
+        assert!(e.contains(&format!(":{line}")), "{text}: line {line} not named: {e}");
+    }
+    let o = turbine(&["study", "--quiet", "--faults", "/nonexistent/faults.yaml"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("/nonexistent/faults.yaml"), "{}", stderr(&o));
+}
