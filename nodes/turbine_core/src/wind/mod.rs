@@ -71,6 +71,13 @@ impl ValueKind {
         max: 1e12,
         name_hints: &["power", "_kw", "kw", "_w", "p_avg", "p_"],
     };
+    /// Temperature in °C: −100 to 100 (e.g. the ambient temperature of a fault scenario).
+    pub const TEMPERATURE: ValueKind = ValueKind {
+        label: "temperature",
+        min: -100.0,
+        max: 100.0,
+        name_hints: &["temp", "ambient"],
+    };
 }
 
 /// How to read a file.
@@ -105,6 +112,14 @@ impl ReadOptions {
     pub fn power() -> Self {
         ReadOptions {
             kind: ValueKind::POWER,
+            ..Self::wind()
+        }
+    }
+
+    /// Defaults for a temperature [°C] (the ambient temperature of a fault scenario).
+    pub fn temperature() -> Self {
+        ReadOptions {
+            kind: ValueKind::TEMPERATURE,
             ..Self::wind()
         }
     }
