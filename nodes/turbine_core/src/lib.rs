@@ -13,9 +13,12 @@
 //! - [`study`]: the steady-state and the dynamic method over a series, a turbine's books, the
 //!   report (Table II, JSON).
 //! - [`params`]: typed ROS 2 parameters and parameter YAML files.
+//! - [`faults`]: seeded fault scenarios (Section II's causes of torque deviation): torque steps,
+//!   ramps, offsets and thermal drift, sensor errors, command delay and loss.
 
 pub mod accounting;
 pub mod control;
+pub mod faults;
 pub mod model;
 pub mod params;
 pub mod study;
