@@ -364,6 +364,13 @@ impl FaultScenario {
         self.commands.delay_steps == 0 && self.commands.loss_probability == 0.0
     }
 
+    /// Whether nothing but the power meter deviates: m_M = γ m_M,ref, the controller reads
+    /// the true speed and wind, every command arrives. Such a loop settles (fast-forward stays
+    /// sound) and the steady-state method's closed form (10) holds.
+    pub fn is_static(&self) -> bool {
+        self.is_fault_free_torque() && self.is_fault_free_sensors() && self.is_fault_free_commands()
+    }
+
     /// The thermal entry, if any.
     pub fn thermal(&self) -> Option<&ThermalDrift> {
         self.torque.iter().find_map(|e| match e {

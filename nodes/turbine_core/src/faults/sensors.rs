@@ -66,6 +66,16 @@ impl SensorModel {
     pub fn last(&self) -> Option<f64> {
         self.last
     }
+
+    /// The systematic part of a reading, `gain · true + bias`: no noise drawn, no state changed
+    /// (the steady-state method's equilibria are found with it).
+    pub fn expected(&self, true_value: f64, _t: f64) -> f64 {
+        if self.ideal {
+            true_value
+        } else {
+            self.gain * true_value + self.bias
+        }
+    }
 }
 
 /// The electrical power meter, with its own random stream.
@@ -98,6 +108,11 @@ impl PowerMeter {
             r *= 1.0 + self.noise_rel * z;
         }
         r + self.bias_w
+    }
+
+    /// The reading without noise: `gain · true + bias` (no random number drawn).
+    pub fn expected(&self, true_power: f64) -> f64 {
+        self.gain * true_power + self.bias_w
     }
 }
 

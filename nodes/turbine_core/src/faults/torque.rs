@@ -208,6 +208,16 @@ impl TorqueFaultModel {
         (scale, eval(&self.offset, 0.0, t))
     }
 
+    /// The scale of the steps and ramps alone at `t` (no thermal drift): a function of time
+    /// only.
+    pub fn step_scale(&self, t: f64) -> f64 {
+        if self.active {
+            eval(&self.scale, 1.0, t)
+        } else {
+            1.0
+        }
+    }
+
     /// The machine torque [N m] for the control period starting at `t` [Unix s] (the faults
     /// are evaluated at the period's start, as the torque reference is held over the period):
     /// γ · scale · m_M,ref + offset, the offset only while the converter is active

@@ -158,7 +158,11 @@ pub struct PlantCore {
     op: OperatingPoint,
     method: Method,
     settings: LoopSettings,
-    faults: TurbineFaults,
+    scenario: FaultScenario,
+    /// The scenario's fault models, made at the first sample (entries without `at` begin at
+    /// the start of the data).
+    faults: Option<TurbineFaults>,
+    rated_torque: f64,
     turbulence: Option<KaimalTurbulence>,
     winds: Vec<f64>,
     carried: Option<PlantState>,
@@ -192,7 +196,9 @@ impl PlantCore {
             op,
             method,
             settings,
-            faults: scenario.instantiate(turbine.rated_generator_torque()),
+            scenario: scenario.clone(),
+            faults: None,
+            rated_torque: turbine.rated_generator_torque(),
             turbulence: None,
             winds: Vec::new(),
             carried: None,
@@ -225,9 +231,19 @@ impl PlantCore {
         Some((a.wind.sequence, a.step))
     }
 
+    fn faults(&mut self) -> &mut TurbineFaults {
+        self.faults
+            .get_or_insert_with(|| self.scenario.instantiate(self.rated_torque, 0.0))
+    }
+
     /// A wind sample arrives (in order; in the dynamic method only when none is under way).
     /// A missing sample gives its (empty) energy; a valid one the state it starts from.
     pub fn start(&mut self, w: &WindInput) -> Result<PlantStep, GraphError> {
+        if self.faults.is_none() {
+            // The series starts `sequence` steps before this sample (a regular grid).
+            let start_s = w.time - w.sequence as f64 * w.duration;
+            self.faults = Some(self.scenario.instantiate(self.rated_torque, start_s));
+        }
         if !w.valid {
             if self.method == Method::Dynamic {
                 self.carried = None;
@@ -375,7 +391,10 @@ impl PlantCore {
     /// The steady-state method's starting state: the equilibrium of the plant's own torque
     /// deviation at the sample's start (time-dependent scale steps and ramps, no thermal state).
     fn provisional_state(&self, w: &WindInput) -> PlantState {
-        let scale = self.faults.torque.static_scale(w.time);
+        let scale = self
+            .faults
+            .as_ref()
+            .map_or(1.0, |f| f.torque.step_scale(w.time));
         let lambda = if scale == 1.0 {
             self.op.lambda_star
         } else {
@@ -406,15 +425,15 @@ impl PlantCore {
         // on it, as in the paper); turbulence acts on the rotor.
         let (speed, wind_meas, power_meas) = if noisy {
             (
-                self.faults.speed.read(s.generator_speed, time),
-                self.faults.wind.read(w.true_speed, time),
-                self.faults.meter.read(power),
+                self.faults().generator_speed.read(s.generator_speed, time),
+                self.faults().wind_speed.read(w.true_speed, time),
+                self.faults().power_meter.read(power),
             )
         } else {
             (
-                self.faults.speed.expected(s.generator_speed, time),
-                self.faults.wind.expected(w.true_speed, time),
-                self.faults.meter.expected(power),
+                self.faults().generator_speed.expected(s.generator_speed, time),
+                self.faults().wind_speed.expected(w.true_speed, time),
+                self.faults().power_meter.expected(power),
             )
         };
         StateOut {
@@ -456,7 +475,7 @@ impl PlantCore {
 
     /// Dynamic: one control period under the command as the converter receives it.
     fn period(&mut self, sent: &TorqueCommand) -> Result<PlantStep, GraphError> {
-        let applied = self.faults.commands.deliver(*sent);
+        let applied = self.faults().commands.deliver(*sent);
         let Some(mut a) = self.active.pop_front() else {
             return Err(GraphError::NoSample(0, 0));
         };
@@ -465,10 +484,10 @@ impl PlantCore {
         let dt = a.run.next_period();
         let wind = self.wind_at(a.step, &a.wind);
         let gamma = self.plant.gamma();
-        let m_m = self.faults.torque.machine_torque(gamma, applied.torque_ref, t);
+        let m_m = self.faults().torque.machine_torque(gamma, applied.torque_ref, t);
         a.run
             .apply_torque(&self.plant, &mut state, m_m, applied.pitch, wind);
-        self.faults.torque.advance(m_m, dt);
+        self.faults().torque.advance(m_m, dt);
         if sent.torque_ref != 0.0 {
             a.torque_factor_sum += m_m / sent.torque_ref;
             a.torque_periods += 1;
@@ -512,9 +531,9 @@ impl PlantCore {
         } else {
             self.equilibrium(&a, sent, scale)
         };
-        let m_m = self.faults.torque.machine_torque(gamma, m_ref, w.time);
+        let m_m = self.faults().torque.machine_torque(gamma, m_ref, w.time);
         let energy = -state.generator_speed * m_m * w.duration;
-        self.faults.torque.advance(m_m, w.duration);
+        self.faults().torque.advance(m_m, w.duration);
         a.run = SampleRun::finished_at(w.true_speed, w.duration, energy, self.settings);
         a.regime = Some(sent.regime);
         if m_ref != 0.0 {
@@ -545,17 +564,20 @@ impl PlantCore {
         if sent.regime != Regime::II || sent.torque_ref == 0.0 {
             return (a.start, sent.torque_ref);
         }
+        let Some(faults) = self.faults.as_ref() else {
+            return (a.start, sent.torque_ref);
+        };
         let limit = turbine.params().max_torque_pu * turbine.rated_generator_torque();
         let k = turbine.k_opt() * scale;
         let gamma = self.plant.gamma();
         let law = |w_m: f64| {
-            let meas = self.faults.speed.expected(w_m, w.time);
+            let meas = faults.generator_speed.expected(w_m, w.time);
             -(k * meas * meas).min(limit)
         };
         let g = turbine.params().gear_ratio;
         let net = |w_m: f64| {
             turbine.aero_torque(w_m / g, w.true_speed, turbine.mpp().beta_opt_deg) / g
-                + self.faults.torque.machine_torque(gamma, law(w_m), w.time)
+                + faults.torque.machine_torque(gamma, law(w_m), w.time)
         };
         // The stable root: right of argmax c_P/λ³, where the net torque turns negative.
         let r = turbine.params().rotor_radius;
