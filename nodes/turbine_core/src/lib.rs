@@ -12,11 +12,14 @@
 //! - [`accounting`]: energy per regime, each sample once.
 //! - [`study`]: the steady-state and the dynamic method over a series, a turbine's books, the
 //!   report (Table II, JSON).
+//! - [`monitor`]: online estimate of γ from speed, torque reference and metered power (Kalman
+//!   filter), and deviation alarms (CUSUM).
 //! - [`params`]: typed ROS 2 parameters and parameter YAML files.
 
 pub mod accounting;
 pub mod control;
 pub mod model;
+pub mod monitor;
 pub mod params;
 pub mod study;
 pub mod wind;
