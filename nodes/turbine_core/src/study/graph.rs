@@ -362,7 +362,10 @@ impl PlantCore {
         if w.turbulence_intensity > 0.0 {
             let period = self.settings.control_period;
             let rebuild = self.turbulence.as_ref().is_none_or(|t| {
-                !t.matches(w.turbulence_intensity, w.turbulence_seed, period, w.duration)
+                t.turbulence_intensity() != w.turbulence_intensity
+                    || t.seed() != w.turbulence_seed
+                    || t.control_period() != period
+                    || t.sample_duration() != w.duration
             });
             if rebuild {
                 self.turbulence = Some(KaimalTurbulence::new(
