@@ -4,6 +4,10 @@
 //! Unix seconds) and a value column are chosen by name or detected. Missing values are counted and
 //! contribute nothing; invalid values and duplicate or out-of-order time stamps are errors naming
 //! the file and line.
+//!
+//! [`turbulence`]: seeded Kaimal turbulence (IEC 61400-1) inside each 10-min mean.
+
+pub mod turbulence;
 
 use std::path::Path;
 
