@@ -39,7 +39,11 @@ fn one_day_of_production() -> usize {
     .unwrap();
     let mut producing = 0;
     for (i, line) in text.lines().skip(1).enumerate() {
-        let v: f64 = line.split(',').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0.0);
+        let v: f64 = line
+            .split(',')
+            .nth(1)
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(0.0);
         if (4.0..25.0).contains(&v) {
             producing += 1;
         }
@@ -55,7 +59,14 @@ fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_producti
     let rows = one_day_of_production();
     let (_dir, wind) = wind_rows(rows);
     for method in ["steady-state", "dynamic"] {
-        let r = study(&["--wind", &wind, "--method", method, "--gamma", "1.0,0.9,0.8,0.7"]);
+        let r = study(&[
+            "--wind",
+            &wind,
+            "--method",
+            method,
+            "--gamma",
+            "1.0,0.9,0.8,0.7",
+        ]);
         for res in r["results"].as_array().unwrap() {
             let g = f(&res["gamma"]);
             let m = &res["monitor"];
@@ -94,7 +105,10 @@ fn compensation_with_a_converter_margin_wins_back_nine_tenths_of_the_loss() {
             assert!(e <= ideal * 1.002, "{method}, γ = {g}: {e} > {ideal}");
             if g < 1.0 {
                 let recovered = f(&c["recovered_pct"]);
-                assert!(recovered >= 90.0, "{method}, γ = {g}: {recovered} % recovered: {c}");
+                assert!(
+                    recovered >= 90.0,
+                    "{method}, γ = {g}: {recovered} % recovered: {c}"
+                );
             }
         }
     }
@@ -119,7 +133,9 @@ fn compensation_within_the_default_limit_reports_and_explains_the_residual_loss(
 fn a_scale_step_mid_year_is_alarmed_within_an_hour_of_production_and_not_before() {
     let step_at = "2014-07-01T00:00:00Z";
     let step_s = 1_404_172_800.0;
-    let (_d, faults) = scenario(&format!("seed: 3\ntorque:\n  - at: {step_at}\n    scale: 0.9\n"));
+    let (_d, faults) = scenario(&format!(
+        "seed: 3\ntorque:\n  - at: {step_at}\n    scale: 0.9\n"
+    ));
     // Steady-state: the year. Dynamic (every period integrated): June 21st to July 10th.
     let (_w, around) = wind_rows_from(26_064 - 1_440, 2_880);
     // The end of the step's first hour of production (six 10-min samples in II or III).
@@ -131,24 +147,38 @@ fn a_scale_step_mid_year_is_alarmed_within_an_hour_of_production_and_not_before(
         .map(|(t, _)| t + 600.0)
         .unwrap();
     for (method, wind) in [("steady-state", None), ("dynamic", Some(around.as_str()))] {
-        let mut args = vec!["--faults", faults.as_str(), "--method", method, "--gamma", "1.0"];
+        let mut args = vec![
+            "--faults",
+            faults.as_str(),
+            "--method",
+            method,
+            "--gamma",
+            "1.0",
+        ];
         if let Some(w) = wind {
             args.extend(["--wind", w]);
         }
         let r = study(&args);
-        let alarms = r["results"][0]["monitor"]["alarms"].as_array().unwrap().clone();
+        let alarms = r["results"][0]["monitor"]["alarms"]
+            .as_array()
+            .unwrap()
+            .clone();
         assert!(!alarms.is_empty(), "{method}: no alarm");
         let first = alarms[0]["at"].as_str().unwrap();
         let at = unix_s(first);
         assert!(at >= step_s, "{method}: alarm at {first}, before the step");
-        assert!(at <= deadline, "{method}: first alarm at {first}, after {deadline}");
+        assert!(
+            at <= deadline,
+            "{method}: first alarm at {first}, after {deadline}"
+        );
         assert_eq!(alarms[0]["level"], "WARN", "{method}");
     }
 }
 
 /// An ISO-8601 time as Unix seconds.
 fn unix_s(text: &str) -> f64 {
-    turbine_core::wind::parse_time(text).unwrap_or_else(|| panic!("not a time: {text}")) as f64 / 1000.0
+    turbine_core::wind::parse_time(text).unwrap_or_else(|| panic!("not a time: {text}")) as f64
+        / 1000.0
 }
 
 /// (start time [Unix s], wind [m/s]; NaN when missing) of every row of the bundled year.
@@ -195,11 +225,23 @@ fn a_fault_free_year_raises_no_alarm() {
 #[test]
 fn bad_scenarios_are_named_with_file_key_and_line() {
     let cases = [
-        ("seed: 1\ntorque:\n  - scale: 0.9\n    colour: red\n", "colour", 4),
-        ("torque:\n  - at: 2030-01-01T00:00:00Z\n    scale: 0.9\n", "at", 2),
+        (
+            "seed: 1\ntorque:\n  - scale: 0.9\n    colour: red\n",
+            "colour",
+            4,
+        ),
+        (
+            "torque:\n  - at: 2030-01-01T00:00:00Z\n    scale: 0.9\n",
+            "at",
+            2,
+        ),
         ("sensors:\n  wind_speed: {gain: .nan}\n", "gain", 2),
         ("torque:\n  - scale: 5.0\n", "scale", 2),
-        ("commands:\n  loss_probability: 1.5\n", "loss_probability", 2),
+        (
+            "commands:\n  loss_probability: 1.5\n",
+            "loss_probability",
+            2,
+        ),
         ("torque: [\n", "", 1),
     ];
     for (text, key, line) in cases {
@@ -210,9 +252,16 @@ fn bad_scenarios_are_named_with_file_key_and_line() {
         assert!(!e.contains("panicked"), "{e}");
         assert!(e.contains("faults.yaml"), "{text}: {e}");
         assert!(e.contains(key), "{text}: {e}");
-        assert!(e.contains(&format!(":{line}")), "{text}: line {line} not named: {e}");
+        assert!(
+            e.contains(&format!(":{line}")),
+            "{text}: line {line} not named: {e}"
+        );
     }
     let o = turbine(&["study", "--quiet", "--faults", "/nonexistent/faults.yaml"]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("/nonexistent/faults.yaml"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("/nonexistent/faults.yaml"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -12,10 +12,10 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use turbine_core::params::Parameters;
-use turbine_core::params::file::{ParamsFile, parse_value_text};
 use turbine_core::faults::FaultScenario;
 use turbine_core::monitor::MonitorParams;
+use turbine_core::params::Parameters;
+use turbine_core::params::file::{ParamsFile, parse_value_text};
 use turbine_core::study::closed_loop::{Extensions, run_extended_study, wind_model_name};
 use turbine_core::study::report::{Report, ScenarioInfo, compare_measured};
 use turbine_core::wind::{ReadOptions, Series};
@@ -242,7 +242,7 @@ fn turbine_params(args: &StudyArgs) -> Result<(TurbineParams, MonitorParams)> {
             .with_context(|| format!("-p `{item}`: expected NAME:=VALUE"))?;
         let value = parse_value_text(name, value)?;
         if !monitor
-            .set_known(name, &value)
+            .set(name, &value)
             .with_context(|| format!("-p `{item}`"))?
         {
             params
@@ -320,7 +320,9 @@ fn study(args: StudyArgs) -> Result<()> {
         );
     }
     if args.turbulence_intensity > 0.0 && method != Method::Dynamic {
-        bail!("--turbulence-intensity needs --method dynamic (the steady-state method has no control period)");
+        bail!(
+            "--turbulence-intensity needs --method dynamic (the steady-state method has no control period)"
+        );
     }
     let ext = Extensions {
         scenario,

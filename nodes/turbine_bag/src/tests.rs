@@ -23,6 +23,8 @@ fn wind(i: u64, total: u64) -> WindSample {
         measured_speed: 5.0 + i as f64,
         true_speed: 5.0 + i as f64,
         duration: 600.0,
+        turbulence_intensity: 0.0,
+        turbulence_seed: 0,
     }
 }
 
@@ -38,6 +40,7 @@ fn energy(i: u64, gamma: f64) -> SampleEnergy {
         control_steps: 0,
         fast_forwarded: 0.0,
         settled: true,
+        torque_factor: gamma,
     }
 }
 
@@ -279,6 +282,8 @@ mod properties {
                 measured_speed: v,
                 true_speed: v,
                 duration: 600.0,
+                turbulence_intensity: 0.0,
+                turbulence_seed: 0,
             }).collect();
             for (i, m) in msgs.iter().enumerate() {
                 w.write(t, i as u64, i as u64, &to_cdr(m)).unwrap();

@@ -137,6 +137,7 @@ pub fn command_msg(
         torque_ref: cmd.torque_ref,
         pitch_mode,
         hold_speed,
+        torque_scale: 1.0,
     }
 }
 

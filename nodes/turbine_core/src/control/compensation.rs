@@ -69,7 +69,13 @@ mod tests {
         assert_eq!(scale, 1.25);
         assert!(!c.at_limit(out.torque_ref));
         // Rated torque at γ̂ = 0.8 asks 1.25 m_nom: limited to 1.1 m_nom.
-        let (out, _) = c.apply(TorqueCommand { torque_ref: -m_nom, ..cmd }, 0.8);
+        let (out, _) = c.apply(
+            TorqueCommand {
+                torque_ref: -m_nom,
+                ..cmd
+            },
+            0.8,
+        );
         assert!((out.torque_ref + 1.1 * m_nom).abs() < 1e-6);
         assert!(c.at_limit(out.torque_ref));
         // Unbelievable estimates change nothing.

@@ -125,7 +125,13 @@ impl GammaPlant {
         wind: f64,
         dt: f64,
     ) -> PlantOutput {
-        self.integrate(state, self.machine_torque(cmd.torque_ref), cmd.pitch, wind, dt)
+        self.integrate(
+            state,
+            self.machine_torque(cmd.torque_ref),
+            cmd.pitch,
+            wind,
+            dt,
+        )
     }
 
     /// Integrates one control period `dt` [s] with the machine torque `m_m` [N m] held: the
@@ -227,7 +233,13 @@ impl GammaPlant {
     }
 
     /// As [`GammaPlant::pitch_angle`], for a machine torque `m_m` [N m] given directly.
-    pub fn pitch_angle_for(&self, state: &PlantState, m_m: f64, pitch: PitchMode, wind: f64) -> f64 {
+    pub fn pitch_angle_for(
+        &self,
+        state: &PlantState,
+        m_m: f64,
+        pitch: PitchMode,
+        wind: f64,
+    ) -> f64 {
         let t = &self.turbine;
         let beta_opt = t.mpp().beta_opt_deg;
         let w_nom = t.rated_generator_speed();

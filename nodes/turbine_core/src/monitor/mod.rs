@@ -225,6 +225,8 @@ pub struct TorqueMonitor {
     /// |m_M,ref| from which the reference counts as at the limit [N m].
     limit_from: Option<f64>,
     level: AlarmLevel,
+    /// The highest level of the current alarm episode (OK between episodes).
+    episode: AlarmLevel,
     last_used: bool,
     alarms: Vec<Alarm>,
     /// Alarms before this index were returned by `take_new_alarms`.
@@ -257,6 +259,7 @@ impl TorqueMonitor {
             rated_power,
             limit_from: torque_limit.map(|l| l * (1.0 - TORQUE_LIMIT_TOLERANCE)),
             level: AlarmLevel::Stale,
+            episode: AlarmLevel::Ok,
             last_used: false,
             alarms: Vec::new(),
             taken: 0,
@@ -278,7 +281,13 @@ impl TorqueMonitor {
                 (true, false) => AlarmLevel::Warn,
                 (true, true) => AlarmLevel::Error,
             };
-            if level.severity() > self.level.severity() {
+            // One alarm per episode and level: a level that falls back (ERROR → WARN while the
+            // torque leaves the limit) and rises again raises nothing new until it clears.
+            if level == AlarmLevel::Ok {
+                self.episode = AlarmLevel::Ok;
+            }
+            if level.severity() > self.episode.severity() {
+                self.episode = level;
                 self.alarms.push(Alarm {
                     at: o.time,
                     level,

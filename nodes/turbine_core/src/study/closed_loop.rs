@@ -97,7 +97,10 @@ pub fn run_extended(
     let mut plant = PlantCore::new(turbine, gamma, method, &ext.scenario)?;
     let controller = ControllerCore::new(turbine, ext.compensate);
     let mut monitor = match &ext.monitor {
-        Some(p) => Some(MonitorCore::new(turbine, method, p).map_err(|e| StudyError::Graph(e.to_string()))?),
+        Some(p) => Some(
+            MonitorCore::new(turbine, method, p, ext.compensate)
+                .map_err(|e| StudyError::Graph(e.to_string()))?,
+        ),
         None if ext.compensate => {
             return Err(StudyError::Graph(
                 "compensation needs the torque monitor's estimate".into(),
@@ -197,9 +200,8 @@ pub fn run_extended_study(
     if ext.compensate {
         jobs.extend(gammas.iter().map(|&g| (g, ext)));
     }
-    let results: Vec<Result<ExtendedRun, StudyError>> = parallel(&jobs, |&(g, e)| {
-        run_extended(turbine, series, g, method, e)
-    });
+    let results: Vec<Result<ExtendedRun, StudyError>> =
+        parallel(&jobs, |&(g, e)| run_extended(turbine, series, g, method, e));
     let mut results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
     let compensated = ext.compensate.then(|| results.split_off(gammas.len()));
     // Ideal control: the paper's γ = 1 turbine, no faults.

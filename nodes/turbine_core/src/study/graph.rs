@@ -152,7 +152,7 @@ struct Active {
 
 /// The generator plant of one turbine: the drive train with γ and the scenario's faults
 /// (torque, sensors, power meter, command channel), the turbulent wind at the rotor.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct PlantCore {
     plant: GammaPlant,
     op: OperatingPoint,
@@ -297,7 +297,12 @@ impl PlantCore {
     }
 
     /// The command sent for the state [`PlantCore::awaiting`] names.
-    pub fn command(&mut self, key: StateKey, sent: &TorqueCommand, scale: f64) -> Result<PlantStep, GraphError> {
+    pub fn command(
+        &mut self,
+        key: StateKey,
+        sent: &TorqueCommand,
+        scale: f64,
+    ) -> Result<PlantStep, GraphError> {
         let expected = self.awaiting().ok_or(GraphError::NoSample(key.0, key.1))?;
         if key != expected {
             return Err(GraphError::WrongCommand { got: key, expected });
@@ -377,7 +382,8 @@ impl PlantCore {
                 )?);
             }
             if let Some(t) = self.turbulence.as_mut() {
-                self.winds.extend_from_slice(t.sample(w.sequence, w.true_speed));
+                self.winds
+                    .extend_from_slice(t.sample(w.sequence, w.true_speed));
             }
         }
         Ok(())
@@ -434,7 +440,9 @@ impl PlantCore {
             )
         } else {
             (
-                self.faults().generator_speed.expected(s.generator_speed, time),
+                self.faults()
+                    .generator_speed
+                    .expected(s.generator_speed, time),
                 self.faults().wind_speed.expected(w.true_speed, time),
                 self.faults().power_meter.expected(power),
             )
@@ -487,7 +495,10 @@ impl PlantCore {
         let dt = a.run.next_period();
         let wind = self.wind_at(a.step, &a.wind);
         let gamma = self.plant.gamma();
-        let m_m = self.faults().torque.machine_torque(gamma, applied.torque_ref, t);
+        let m_m = self
+            .faults()
+            .torque
+            .machine_torque(gamma, applied.torque_ref, t);
         a.run
             .apply_torque(&self.plant, &mut state, m_m, applied.pitch, wind);
         self.faults().torque.advance(m_m, dt);
@@ -663,11 +674,17 @@ pub struct MonitorCore {
 }
 
 impl MonitorCore {
-    /// A monitor for `turbine` by `method`.
-    pub fn new(turbine: &Turbine, method: Method, params: &MonitorParams) -> Result<Self, crate::params::ParamError> {
-        let limit = turbine.params().max_torque_pu * turbine.rated_generator_torque();
+    /// A monitor for `turbine` by `method`; `compensated`: the controller compensates, so a
+    /// reference at the converter's limit means the compensation is at its limit (ERROR).
+    pub fn new(
+        turbine: &Turbine,
+        method: Method,
+        params: &MonitorParams,
+        compensated: bool,
+    ) -> Result<Self, crate::params::ParamError> {
+        let limit = compensated.then(|| Compensation::new(turbine).torque_limit());
         Ok(MonitorCore {
-            monitor: TorqueMonitor::new(params, turbine.rated_power(), Some(limit))?,
+            monitor: TorqueMonitor::new(params, turbine.rated_power(), limit)?,
             method,
             sent: std::collections::VecDeque::new(),
             updates: 0,

@@ -498,17 +498,17 @@ impl Report {
         );
         for r in &self.results {
             let Some(m) = &r.monitor else { continue };
-            let first = m
-                .alarms
-                .first()
-                .map_or("none".to_string(), |a| format!("{} {} (γ̂ = {:.4})", a.at, a.level, a.gamma_hat));
+            let first = m.alarms.first().map_or("none".to_string(), |a| {
+                format!("{} {} (γ̂ = {:.4})", a.at, a.level, a.gamma_hat)
+            });
             let _ = writeln!(
                 s,
                 "  {:>6} {:>9.4} {:>9.5} {:>10} {:>7}  {first}",
                 r.gamma,
                 m.gamma_hat,
                 m.gamma_hat_std,
-                m.gamma_hat_rms_error.map_or("–".into(), |e| format!("{e:.5}")),
+                m.gamma_hat_rms_error
+                    .map_or("–".into(), |e| format!("{e:.5}")),
                 m.alarms.len()
             );
         }

@@ -141,6 +141,7 @@ impl Outputs {
                 tip_speed_ratio: lambda,
                 power_coefficient: turbine.cp(lambda, beta),
                 power: -s.generator_speed * m_m,
+                ..Default::default()
             })
             .map_err(|e| anyhow!("publishing generator state {seq}/{step}: {e:?}"))
     }
@@ -167,6 +168,7 @@ impl Outputs {
                 control_steps: steps as u32,
                 fast_forwarded: skipped,
                 settled,
+                ..Default::default()
             })
             .map_err(|e| anyhow!("publishing sample energy {}: {e:?}", w.sequence))
     }

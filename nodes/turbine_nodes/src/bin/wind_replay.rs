@@ -85,6 +85,7 @@ async fn replay(args: turbine_ros::args::RosArgs) -> Result<()> {
             measured_speed: s.value.unwrap_or(0.0),
             true_speed: s.value.unwrap_or(0.0),
             duration: series.step_s,
+            ..Default::default()
         }
     };
     let publish = |i: u64| -> Result<()> {
