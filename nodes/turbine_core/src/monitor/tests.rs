@@ -325,8 +325,9 @@ fn error_while_raised_at_the_torque_limit() {
         .iter()
         .map(|a| (a.at - YEAR_START, a.level))
         .collect();
-    assert_eq!(recorded, [(2.0, Warn), (3.0, Error), (5.0, Error)]);
-    assert_eq!(m.take_new_alarms().len(), 3);
+    // One alarm per level and episode: ERROR again after WARN within the episode is none.
+    assert_eq!(recorded, [(2.0, Warn), (3.0, Error)]);
+    assert_eq!(m.take_new_alarms().len(), 2);
     assert!(m.take_new_alarms().is_empty());
 
     // STALE → ERROR directly: already at the limit when the third observation raises it.
