@@ -1,8 +1,8 @@
-//! Shared wiring of the four node binaries: their parameters, topic names and QoS, the
-//! conversions between core objects and messages, and the process entry point. No physics here:
-//! every number comes from `turbine_core`.
+//! Shared wiring of the nodes: their parameters, topic names and QoS, the conversions between
+//! core objects and messages, the nodes' bodies ([`nodes`]), their registry ([`plugins`]), and
+//! the process entry points: one node per process ([`run_node`]) or several composed on one DDS
+//! participant ([`container`]). No physics here: every number comes from `turbine_core`.
 
-use std::future::Future;
 use std::process::ExitCode;
 
 use turbine_core::model::regime::Regime;
@@ -11,7 +11,11 @@ use turbine_core::parameter_struct;
 use turbine_core::study::Method;
 use turbine_interfaces as msg;
 use turbine_ros::args::RosArgs;
-use turbine_ros::node::{RosNode, latched_qos};
+use turbine_ros::node::{NodeHost, RosNode, latched_qos};
+
+pub mod container;
+pub mod nodes;
+pub mod plugins;
 
 /// Topic names, relative to the node's namespace (remap them with `-r from:=to`).
 pub mod topics {
@@ -200,31 +204,16 @@ pub async fn outlive_recorder(acks: &mut RecorderAcks, node: &RosNode) -> anyhow
     }
 }
 
-/// Runs a node's async body on a tokio runtime; an error is printed with its causes and gives
-/// exit code 1.
-pub fn run_node<F, Fut>(body: F) -> ExitCode
-where
-    F: FnOnce(RosArgs) -> Fut,
-    Fut: Future<Output = anyhow::Result<()>>,
-{
-    run(body, true)
-}
-
-/// As [`run_node`], but Ctrl-C / SIGTERM are left to the body (the bag recorder finishes its
-/// bag on them and exits 0, as `ros2 bag record` does).
-pub fn run_node_handling_signals<F, Fut>(body: F) -> ExitCode
-where
-    F: FnOnce(RosArgs) -> Fut,
-    Fut: Future<Output = anyhow::Result<()>>,
-{
-    run(body, false)
-}
-
-fn run<F, Fut>(body: F, stop_on_interrupt: bool) -> ExitCode
-where
-    F: FnOnce(RosArgs) -> Fut,
-    Fut: Future<Output = anyhow::Result<()>>,
-{
+/// Runs the node of executable `executable` (see [`plugins::PLUGINS`]) as a process of its
+/// own: its arguments from the command line, one current-thread tokio runtime, its own DDS
+/// participant. Ctrl-C stops it with an error, unless the node handles its signals itself (the
+/// bag recorder finishes its bag on Ctrl-C / SIGTERM and exits 0, as `ros2 bag record` does).
+/// An error is printed with its causes (and logged on `/rosout`) and gives exit code 1.
+pub fn run_node(executable: &str) -> ExitCode {
+    let Some(plugin) = plugins::by_executable(executable) else {
+        eprintln!("error: no node `{executable}` in this package");
+        return ExitCode::FAILURE;
+    };
     let args = match RosArgs::parse(std::env::args().skip(1)) {
         Ok(a) => a,
         Err(e) => {
@@ -232,45 +221,59 @@ where
             return ExitCode::FAILURE;
         }
     };
-    // One thread: a node is a chain of short reactions to messages; cross-thread wake-ups would
-    // only add latency to each lockstep round trip.
-    let runtime = match tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-    {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
+    let Some(runtime) = runtime() else {
+        return ExitCode::FAILURE;
     };
-    let result = runtime.block_on(async move {
-        let r = if stop_on_interrupt {
+    let host = NodeHost::standalone();
+    let result = runtime.block_on(async {
+        let body = (plugin.run)(args, &host);
+        let r = if plugin.handles_signals {
+            body.await
+        } else {
             tokio::select! {
-                r = body(args) => r,
+                r = body => r,
                 _ = tokio::signal::ctrl_c() => Err(anyhow::anyhow!("interrupted")),
             }
-        } else {
-            body(args).await
         };
         if let Err(e) = &r {
             // Also on /rosout, for users who watch only that; give it a moment to leave.
-            turbine_ros::node::log_fatal(&format!("{e:#}"));
+            host.log_fatal(&format!("{e:#}"));
             tokio::time::sleep(std::time::Duration::from_millis(100)).await;
         }
         r
     });
     // RustDDS threads are left to the process exit.
     runtime.shutdown_background();
-    if let Some(kib) = peak_memory_kib() {
-        eprintln!("peak memory (VmHWM): {:.1} MiB", kib as f64 / 1024.0);
-    }
+    print_peak_memory();
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The runtime of a node process (or of a container): one thread — a node is a chain of short
+/// reactions to messages; cross-thread wake-ups would only add latency to each lockstep round
+/// trip.
+pub(crate) fn runtime() -> Option<tokio::runtime::Runtime> {
+    match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(r) => Some(r),
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            None
+        }
+    }
+}
+
+/// Prints the peak resident memory on stderr, as every node process does at its end.
+pub(crate) fn print_peak_memory() {
+    if let Some(kib) = peak_memory_kib() {
+        eprintln!("peak memory (VmHWM): {:.1} MiB", kib as f64 / 1024.0);
     }
 }
 

@@ -86,6 +86,13 @@ pub fn domain_id_from_env() -> Result<u16, NodeError> {
     }
 }
 
+/// A DDS participant of its own on `ROS_DOMAIN_ID`, as the ros2-client Context of one process.
+pub fn own_context() -> Result<Context, NodeError> {
+    let domain = domain_id_from_env()?;
+    Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| NodeError::Dds(format!("{e:?}")))
+}
+
 /// Applies parameters files and `-p` rules to the parameter sets, in the order rcl does
 /// (files in order, then `-p`); a name no set knows is an error naming it.
 pub fn apply_parameters(
@@ -154,23 +161,134 @@ pub fn latched_qos() -> QosProfile {
         .history(qos::History::KeepLast { depth: 1 })
 }
 
-/// The process's node, for reporting a fatal error on `/rosout` after the node's task ended.
-static FATAL_LOGGER: std::sync::OnceLock<(ros2_client::dds::NodeLoggingHandle, String)> =
-    std::sync::OnceLock::new();
+/// Where a node runs: on a DDS participant of its own (one node per process, as `ros2 run`
+/// starts it) or on a [`Context`] shared by the nodes of a container (one participant for them
+/// all, as `rclcpp_components`' container does). Each node keeps its own name, namespace,
+/// parameters (declared, with their services), remaps, logger name and `/rosout` writer either
+/// way; ros2-client gives every node its own spinner, `/rosout` and `/parameter_events` writers
+/// and parameter services, while the Context publishes one `ros_discovery_info` listing all of
+/// its nodes.
+///
+/// A host serves one node: it also keeps that node's `/rosout` handle, so that a fatal error can
+/// be logged after the node's task has ended ([`NodeHost::log_fatal`]), and tells a node that
+/// handles its own signals when to stop ([`NodeHost::interruption`]).
+pub struct NodeHost {
+    /// The shared Context; `None`: the node creates its own on `ROS_DOMAIN_ID`.
+    context: Option<Context>,
+    /// The container's stop request (Ctrl-C, SIGTERM or another node's failure).
+    stop: Option<tokio::sync::watch::Receiver<bool>>,
+    fatal: std::sync::OnceLock<(ros2_client::dds::NodeLoggingHandle, String)>,
+}
 
-/// Logs a fatal error on `/rosout` from the node this process started (if any), so that a user
-/// watching `/rosout` sees why the node stops; stderr is the caller's business.
-pub fn log_fatal(message: &str) {
-    if let Some((handle, logger)) = FATAL_LOGGER.get() {
-        handle.rosout_raw(
-            ros2_client::builtin_interfaces::Time::from_nanos(0),
-            LogLevel::Fatal,
-            logger,
-            message,
-            file!(),
-            "",
-            line!(),
-        );
+impl NodeHost {
+    /// A node in a process of its own: its own participant on `ROS_DOMAIN_ID`, the process's
+    /// signals.
+    pub fn standalone() -> NodeHost {
+        NodeHost {
+            context: None,
+            stop: None,
+            fatal: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// A node of a container: on the container's `context`, stopping when `stop` turns true.
+    pub fn shared(context: Context, stop: tokio::sync::watch::Receiver<bool>) -> NodeHost {
+        NodeHost {
+            context: Some(context),
+            stop: Some(stop),
+            fatal: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// Whether the node shares a container's participant.
+    pub fn is_shared(&self) -> bool {
+        self.context.is_some()
+    }
+
+    /// Starts the node (see [`RosNode::start_on`]) and keeps its `/rosout` handle for
+    /// [`NodeHost::log_fatal`].
+    pub fn start(
+        &self,
+        default_name: &str,
+        args: RosArgs,
+        sets: &mut [&mut dyn Parameters],
+    ) -> Result<RosNode, NodeError> {
+        let node = RosNode::start_on(self.context.as_ref(), default_name, args, sets)?;
+        let _ = self
+            .fatal
+            .set((node.node.logging_handle(), node.logger.clone()));
+        Ok(node)
+    }
+
+    /// Logs a fatal error on `/rosout` from the node this host started (if any), so that a user
+    /// watching `/rosout` sees why the node stops; stderr is the caller's business.
+    pub fn log_fatal(&self, message: &str) {
+        if let Some((handle, logger)) = self.fatal.get() {
+            handle.rosout_raw(
+                ros2_client::builtin_interfaces::Time::from_nanos(0),
+                LogLevel::Fatal,
+                logger,
+                message,
+                file!(),
+                "",
+                line!(),
+            );
+        }
+    }
+
+    /// The stop request of a node that handles its own signals (the bag recorder finishes its
+    /// bag): in a process of its own Ctrl-C or SIGTERM (whose handler is installed here, so
+    /// create it once, early), in a container the container's stop request (the container
+    /// turns both signals into one).
+    pub fn interruption(&self) -> std::io::Result<Interruption> {
+        Ok(match &self.stop {
+            Some(stop) => Interruption {
+                sigterm: None,
+                stop: Some(stop.clone()),
+            },
+            None => Interruption {
+                sigterm: Some(tokio::signal::unix::signal(
+                    tokio::signal::unix::SignalKind::terminate(),
+                )?),
+                stop: None,
+            },
+        })
+    }
+
+    /// Resolves when the container asks its nodes to stop; never for a node of its own process
+    /// (the process's Ctrl-C is the runner's business there).
+    pub async fn stopped(&self) {
+        match self.stop.clone() {
+            Some(mut stop) => {
+                let _ = stop.wait_for(|s| *s).await;
+            }
+            None => std::future::pending().await,
+        }
+    }
+}
+
+/// A node's stop request: see [`NodeHost::interruption`].
+pub struct Interruption {
+    sigterm: Option<tokio::signal::unix::Signal>,
+    stop: Option<tokio::sync::watch::Receiver<bool>>,
+}
+
+impl Interruption {
+    /// Waits for the stop request.
+    pub async fn wait(&mut self) {
+        if let Some(stop) = &mut self.stop {
+            let _ = stop.wait_for(|s| *s).await;
+            return;
+        }
+        match &mut self.sigterm {
+            Some(sigterm) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = sigterm.recv() => {}
+                }
+            }
+            None => std::future::pending().await,
+        }
     }
 }
 
@@ -196,6 +314,19 @@ impl RosNode {
         args: RosArgs,
         sets: &mut [&mut dyn Parameters],
     ) -> Result<RosNode, NodeError> {
+        RosNode::start_on(None, default_name, args, sets)
+    }
+
+    /// As [`RosNode::start`], on `context` when given (a participant shared with other nodes of
+    /// the process: `ROS_DOMAIN_ID` is then the Context's business), else on a participant of
+    /// its own. Either way the node has its own spinner, parameters and parameter services,
+    /// `/rosout` writer and logger name.
+    pub fn start_on(
+        context: Option<&Context>,
+        default_name: &str,
+        args: RosArgs,
+        sets: &mut [&mut dyn Parameters],
+    ) -> Result<RosNode, NodeError> {
         let identity = NodeIdentity::new(
             args.namespace.as_deref().unwrap_or("/"),
             args.node_name.as_deref().unwrap_or(default_name),
@@ -211,9 +342,10 @@ impl RosNode {
             }
             apply_parameters(&args, &identity, &mut all)?;
         }
-        let domain = domain_id_from_env()?;
-        let context = Context::with_options(ContextOptions::new().domain_id(domain))
-            .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+        let context = match context {
+            Some(c) => c.clone(),
+            None => own_context()?,
+        };
         let mut declared: Vec<(String, RosParamValue)> = vec![(
             "use_sim_time".to_string(),
             RosParamValue::Boolean(standard.use_sim_time),
@@ -263,7 +395,6 @@ impl RosNode {
         if standard.use_sim_time {
             ros_node.follow_clock()?;
         }
-        let _ = FATAL_LOGGER.set((ros_node.node.logging_handle(), ros_node.logger.clone()));
         Ok(ros_node)
     }
 

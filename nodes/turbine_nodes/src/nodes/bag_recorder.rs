@@ -1,0 +1,635 @@
+//! `bag_recorder`: records topics into a rosbag2 bag (metadata.yaml + MCAP), like
+//! `ros2 bag record`. By default it records the study's topics and takes part in its flow
+//! control: it acknowledges each plant's generator states (`record_ack`, RecorderProgress), and
+//! a plant started with `record` set keeps at most `record_window` states ahead, so the bag
+//! loses nothing even in the dynamic loop's torrent of messages. It stops when the study is
+//! complete (or on Ctrl-C / SIGTERM), finishing the bag either way.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::PathBuf;
+use std::pin::Pin;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use crate::{RECORDER_SILENCE, StudyParams, WindParams, energy_qos, step_qos, topics, wind_qos};
+use anyhow::{Context as _, Result, anyhow, bail};
+use futures::stream::{SelectAll, Stream, StreamExt};
+use ros2_client::QosProfile;
+use ros2_client::qos;
+use turbine_bag::{BagOptions, BagWriter, MetadataVersion, OfferedQos, TopicId, custom_keys};
+use turbine_core::parameter_struct;
+use turbine_core::{TurbineParams, params::file::to_params_file};
+use turbine_interfaces::cdr::to_cdr;
+use turbine_interfaces::{
+    Clock, EnergyReport, GeneratorState, Header, RecorderProgress, RosMessage, SampleEnergy,
+    StudyProgress, TorqueCommand, WindSample, registry,
+};
+use turbine_ros::graph;
+use turbine_ros::node::{NodeHost, RosNode, data_qos, latched_qos};
+use turbine_ros::tools::ToolNode;
+
+parameter_struct! {
+    /// What to record and how.
+    pub struct RecorderParams {
+        /// The bag directory to create (must not exist or be empty).
+        output: String = String::new(),
+        /// Topics to record; empty: the study's topics of `turbines` (wind, clock, progress and
+        /// each turbine's generator_state, torque_command, sample_energy, energy).
+        topics: Vec<String> = Vec::new(),
+        /// Record every topic of a known type that appears (the study's and any other).
+        all: bool = false,
+        /// Turbine namespaces (`/gamma_0_9`, …) whose plants wait for this recorder's
+        /// acknowledgements; empty with no `topics`: the one turbine in this node's namespace.
+        turbines: Vec<String> = Vec::new(),
+        /// metadata.yaml version: 9 (Jazzy and later) or 5 (Humble).
+        storage_version: i64 = 9,
+        /// Stop when `/study_progress` says the study is complete.
+        stop_on_complete: bool = true,
+        /// Acknowledge a plant's states every this many (at most a quarter of the plants'
+        /// `record_window`).
+        ack_every: i64 = 8,
+    }
+}
+
+/// A received message, encoded for the bag.
+struct Received {
+    topic: usize,
+    cdr: Vec<u8>,
+    sent_ns: u64,
+    /// (sequence, step) of the study's sequenced messages, for the loss check.
+    position: Option<(u64, u32)>,
+    /// Samples in the study, as the wind samples say.
+    total: Option<u64>,
+}
+
+type Incoming = Pin<Box<dyn Stream<Item = Result<Received>>>>;
+
+/// What the study's messages say about their place in the run.
+trait Sequenced {
+    fn position(&self) -> Option<(u64, u32)> {
+        None
+    }
+    fn total(&self) -> Option<u64> {
+        None
+    }
+}
+impl Sequenced for WindSample {
+    fn position(&self) -> Option<(u64, u32)> {
+        Some((self.sequence, 0))
+    }
+    fn total(&self) -> Option<u64> {
+        Some(self.total)
+    }
+}
+impl Sequenced for SampleEnergy {
+    fn position(&self) -> Option<(u64, u32)> {
+        Some((self.sequence, 0))
+    }
+}
+impl Sequenced for GeneratorState {
+    fn position(&self) -> Option<(u64, u32)> {
+        Some((self.sequence, self.step))
+    }
+}
+impl Sequenced for TorqueCommand {
+    fn position(&self) -> Option<(u64, u32)> {
+        Some((self.sequence, self.step))
+    }
+}
+impl Sequenced for Clock {}
+impl Sequenced for StudyProgress {}
+impl Sequenced for EnergyReport {}
+impl Sequenced for RecorderProgress {}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+fn subscribe<M: RosMessage + Sequenced>(
+    node: &mut RosNode,
+    topic: &str,
+    index: usize,
+    qos: &QosProfile,
+) -> Result<Incoming> {
+    let sub = node.subscription::<M>(topic, qos)?;
+    let name = topic.to_string();
+    // The stream owns its subscription (topics come and go with discovery).
+    let messages = futures::stream::unfold(sub, |sub| async move {
+        let m = sub.async_take().await;
+        Some((m, sub))
+    });
+    Ok(Box::pin(messages.map(move |m| {
+        let (m, info) = m.map_err(|e| anyhow!("reading {name}: {e:?}"))?;
+        Ok(Received {
+            topic: index,
+            cdr: to_cdr(&m),
+            sent_ns: info
+                .source_timestamp()
+                .map_or(0, |t| t.to_nanos().max(0) as u64),
+            position: m.position(),
+            total: m.total(),
+        })
+    })))
+}
+
+/// Subscribes `topic` of ROS type `type_name` (`pkg/msg/Type`).
+fn subscribe_by_name(
+    node: &mut RosNode,
+    topic: &str,
+    type_name: &str,
+    index: usize,
+    qos: &QosProfile,
+) -> Result<Incoming> {
+    macro_rules! by_name {
+        ($($t:ty),*) => {
+            $(if type_name == <$t>::full_name() {
+                return subscribe::<$t>(node, topic, index, qos);
+            })*
+        };
+    }
+    by_name!(
+        WindSample,
+        GeneratorState,
+        TorqueCommand,
+        SampleEnergy,
+        EnergyReport,
+        StudyProgress,
+        RecorderProgress,
+        Clock
+    );
+    bail!(
+        "topic {topic}: type {type_name} is unknown to this build (known: turbine_msgs, rosgraph_msgs/msg/Clock)"
+    )
+}
+
+fn offered(q: &QosProfile) -> OfferedQos {
+    OfferedQos {
+        depth: match q.history {
+            qos::History::KeepLast { depth } => Some(depth as u32),
+            qos::History::KeepAll => None,
+        },
+        reliable: matches!(q.reliability, qos::Reliability::Reliable { .. }),
+        transient_local: matches!(q.durability, qos::Durability::TransientLocal),
+    }
+}
+
+/// One recorded topic.
+struct Recorded {
+    name: String,
+    id: TopicId,
+    /// Next expected (sequence, step) for the study's sequenced topics: a jump or a repeat is a
+    /// lost or doubled message.
+    last: Option<(u64, u32)>,
+    /// Step-sequenced (generator_state / torque_command) or one message per sample.
+    stepped: bool,
+    /// One message for every sample of the study (wind, sample_energy): complete only with the
+    /// last sample.
+    per_sample: bool,
+    /// Index into the plants' flow-control books, for generator_state topics.
+    plant: Option<usize>,
+}
+
+/// A plant's acknowledgements.
+struct PlantAcks {
+    turbine: String,
+    publisher: ros2_client::dds::Publisher<RecorderProgress>,
+    /// Recorded states not yet acknowledged (waiting for their wind sample to be in the bag too).
+    pending: VecDeque<(u64, u32)>,
+    /// The last acknowledged state and the count so far.
+    last: (u64, u32),
+    acked: u64,
+    announced: u64,
+}
+
+/// The node's body: starts the node on `host` with `args` and runs it to the end.
+pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()> {
+    let (mut model, mut study, mut wind, mut settings) = (
+        TurbineParams::default(),
+        StudyParams::default(),
+        WindParams::default(),
+        RecorderParams::default(),
+    );
+    let mut node = host.start(
+        "bag_recorder",
+        args,
+        &mut [&mut model, &mut study, &mut wind, &mut settings],
+    )?;
+    if settings.output.is_empty() {
+        bail!("parameter `output` (the bag directory) is required");
+    }
+    let version = u32::try_from(settings.storage_version)
+        .ok()
+        .and_then(MetadataVersion::from_number)
+        .ok_or_else(|| {
+            anyhow!(
+                "parameter `storage_version` must be 9 (Jazzy) or 5 (Humble), got {}",
+                settings.storage_version
+            )
+        })?;
+    if settings.ack_every < 1 {
+        bail!(
+            "parameter `ack_every` must be >= 1, got {}",
+            settings.ack_every
+        );
+    }
+    model.validate()?;
+    study.validate()?;
+    let mut custom = BTreeMap::from([
+        (custom_keys::PARAMETERS.to_string(), to_params_file(&model)),
+        (custom_keys::METHOD.to_string(), study.method.clone()),
+        (custom_keys::SPEEDUP.to_string(), study.speedup.to_string()),
+    ]);
+    // The replayed file as the other nodes name it (the bundled year when none is given).
+    let series = wind.read()?;
+    custom.insert(custom_keys::WIND_FILE.to_string(), series.path.clone());
+    let distro = if cfg!(feature = "humble") {
+        "humble"
+    } else {
+        "jazzy"
+    };
+    let mut bag = BagWriter::create(
+        &PathBuf::from(&settings.output),
+        BagOptions {
+            version,
+            ros_distro: distro.into(),
+            custom_data: custom,
+        },
+    )?;
+
+    let own_ns = node.identity().namespace.clone();
+    // Fully qualified, as discovery names the topics this recorder compares with.
+    let identity = node.identity().clone();
+    let in_turbine = |ns: &str, t: &str| identity.expand(&topics::of_turbine(ns, t));
+    let turbines: Vec<String> = if settings.turbines.is_empty() {
+        vec![own_ns.clone()]
+    } else {
+        settings.turbines.clone()
+    };
+    // The study's topics with the QoS their publishers offer.
+    let mut study_topics: Vec<(String, String, QosProfile)> = vec![
+        (
+            identity.expand(topics::WIND),
+            WindSample::full_name(),
+            wind_qos(),
+        ),
+        (topics::CLOCK.into(), Clock::full_name(), wind_qos()),
+        (
+            identity.expand(topics::STUDY_PROGRESS),
+            StudyProgress::full_name(),
+            latched_qos(),
+        ),
+    ];
+    for ns in &turbines {
+        study_topics.extend([
+            (
+                in_turbine(ns, topics::GENERATOR_STATE),
+                GeneratorState::full_name(),
+                step_qos(),
+            ),
+            (
+                in_turbine(ns, topics::TORQUE_COMMAND),
+                TorqueCommand::full_name(),
+                step_qos(),
+            ),
+            (
+                in_turbine(ns, topics::SAMPLE_ENERGY),
+                SampleEnergy::full_name(),
+                energy_qos(),
+            ),
+            (
+                in_turbine(ns, topics::ENERGY),
+                EnergyReport::full_name(),
+                data_qos(10),
+            ),
+        ]);
+    }
+    let wanted: Vec<(String, String, QosProfile)> = if settings.topics.is_empty() {
+        study_topics.clone()
+    } else {
+        let mut w = Vec::new();
+        for t in &settings.topics {
+            let name = node.resolve(t);
+            match study_topics.iter().find(|(n, _, _)| *n == name) {
+                Some(known) => w.push(known.clone()),
+                None => w.push((name, String::new(), data_qos(10))),
+            }
+        }
+        w
+    };
+
+    let mut incoming: SelectAll<Incoming> = SelectAll::new();
+    let mut recorded: Vec<Recorded> = Vec::new();
+    let mut plants: Vec<PlantAcks> = Vec::new();
+    // Topics whose type must come from discovery (named explicitly, or `all`).
+    let mut undiscovered: Vec<String> = Vec::new();
+
+    let reader_qos = |q: &QosProfile| {
+        // Our reader: as reliable/durable as offered, history deep enough for a window.
+        q.clone().history(qos::History::KeepLast { depth: 64 })
+    };
+    let add = |node: &mut RosNode,
+               bag: &mut BagWriter,
+               recorded: &mut Vec<Recorded>,
+               plants: &mut Vec<PlantAcks>,
+               incoming: &mut SelectAll<Incoming>,
+               name: &str,
+               type_name: &str,
+               qos: &QosProfile|
+     -> Result<()> {
+        let known = registry::find(type_name)
+            .ok_or_else(|| anyhow!("topic {name}: type {type_name} is unknown to this build"))?;
+        let id = bag.add_topic(name, known.name, &(known.schema)(), &[offered(qos)])?;
+        let index = recorded.len();
+        incoming.push(subscribe_by_name(
+            node,
+            name,
+            known.name,
+            index,
+            &reader_qos(qos),
+        )?);
+        let stepped =
+            type_name == GeneratorState::full_name() || type_name == TorqueCommand::full_name();
+        let mut plant = None;
+        if type_name == GeneratorState::full_name()
+            && let Some(ns) = turbines
+                .iter()
+                .find(|ns| in_turbine(ns, topics::GENERATOR_STATE) == name)
+        {
+            plant = Some(plants.len());
+            plants.push(PlantAcks {
+                turbine: ns.clone(),
+                publisher: node.publisher::<RecorderProgress>(
+                    &in_turbine(ns, topics::RECORD_ACK),
+                    &latched_qos(),
+                )?,
+                pending: VecDeque::new(),
+                last: (0, 0),
+                acked: 0,
+                announced: 0,
+            });
+        }
+        recorded.push(Recorded {
+            name: name.to_string(),
+            id,
+            last: None,
+            stepped,
+            per_sample: type_name == WindSample::full_name()
+                || type_name == SampleEnergy::full_name(),
+            plant,
+        });
+        Ok(())
+    };
+    for (name, ty, q) in &wanted {
+        if ty.is_empty() {
+            undiscovered.push(name.clone());
+        } else {
+            add(
+                &mut node,
+                &mut bag,
+                &mut recorded,
+                &mut plants,
+                &mut incoming,
+                name,
+                ty,
+                q,
+            )?;
+        }
+    }
+    // The study's nodes outside the turbines' namespaces (the replay and the accountant of the
+    // paper study) hear on `record_ack` of this recorder's namespace that it has finished.
+    let own_ack = identity.expand(topics::RECORD_ACK);
+    let done_pub = if plants
+        .iter()
+        .any(|p| in_turbine(&p.turbine, topics::RECORD_ACK) == own_ack)
+    {
+        None
+    } else {
+        Some(node.publisher::<RecorderProgress>(topics::RECORD_ACK, &latched_qos())?)
+    };
+    let progress_sub =
+        node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
+    let mut progress = Box::pin(progress_sub.async_stream());
+    node.info(&format!(
+        "recording {} topic(s){} into {} (metadata version {})",
+        recorded.len() + undiscovered.len(),
+        if settings.all {
+            " and every other of a known type"
+        } else {
+            ""
+        },
+        settings.output,
+        version.number()
+    ));
+
+    let mut discovery = tokio::time::interval(Duration::from_millis(250));
+    let ack_every = settings.ack_every as u64;
+    let mut wind_last: Option<u64> = None;
+    let mut total: Option<u64> = None;
+    // When `/study_progress` said the study is complete.
+    let mut completed_at: Option<tokio::time::Instant> = None;
+    let mut warned_unknown: Vec<String> = Vec::new();
+    // Ctrl-C / SIGTERM (in a container: its stop request) finish the bag.
+    let mut interruption = host
+        .interruption()
+        .context("installing the SIGTERM handler")?;
+    let mut losses: Vec<String> = Vec::new();
+    let wind_topic = identity.expand(topics::WIND);
+
+    let mut last_message = tokio::time::Instant::now();
+    let mut stopped_on_completion = false;
+    loop {
+        // After completion, keep draining until no message has come for a moment, and while a
+        // per-sample topic still lacks the last samples, for up to RECORDER_SILENCE (the nodes
+        // wait for this recorder, so their writers can still resend).
+        let drained = last_message + Duration::from_millis(500);
+        let stop_at = match completed_at {
+            Some(t) if !tail_missing(&recorded, total).is_empty() => {
+                drained.max(t + RECORDER_SILENCE)
+            }
+            _ => drained,
+        };
+        let quiet = tokio::time::sleep_until(stop_at);
+        tokio::select! {
+            m = incoming.next(), if !incoming.is_empty() => {
+                let Some(m) = m else { continue };
+                let m = m?;
+                last_message = tokio::time::Instant::now();
+                let r = &mut recorded[m.topic];
+                bag.write(r.id, now_ns(), m.sent_ns, &m.cdr)?;
+                total = total.or(m.total);
+                if let Some(pos) = m.position {
+                    if let Some(problem) = sequence_problem(r, pos) {
+                        losses.push(problem);
+                    }
+                    r.last = Some(pos);
+                    if r.name == wind_topic {
+                        wind_last = Some(pos.0);
+                    }
+                    if let Some(p) = r.plant {
+                        plants[p].pending.push_back(pos);
+                    }
+                }
+                // Acknowledge states whose wind sample is in the bag too.
+                for p in &mut plants {
+                    while let Some(&pos) = p.pending.front()
+                        && wind_last.is_some_and(|w| pos.0 <= w)
+                    {
+                        p.pending.pop_front();
+                        p.last = pos;
+                        p.acked += 1;
+                    }
+                    // The first acknowledgement at once: a plant that did not wait for this
+                    // recorder (it joined a running study) starts waiting now.
+                    if p.acked >= p.announced + ack_every || (p.announced == 0 && p.acked > 0) {
+                        p.announced = p.acked;
+                        acknowledge(p, node.now(), true)?;
+                    }
+                }
+            }
+            p = progress.next() => {
+                if let Some(Ok((p, _))) = p
+                    && p.complete
+                    && settings.stop_on_complete
+                {
+                    completed_at.get_or_insert_with(tokio::time::Instant::now);
+                }
+            }
+            _ = discovery.tick(), if settings.all || !undiscovered.is_empty() => {
+                // The topics, their publishers' types and QoS, as `turbine topics` sees them.
+                for info in graph::discovered_topics(&node.context().domain_participant()) {
+                    let name = info.name.as_str();
+                    // Already recorded, or this recorder's own acknowledgements.
+                    if recorded.iter().any(|r| r.name == name)
+                        || turbines.iter().any(|ns| in_turbine(ns, topics::RECORD_ACK) == name)
+                    {
+                        continue;
+                    }
+                    let explicit = undiscovered.iter().any(|u| u == name);
+                    if !explicit && !settings.all {
+                        continue;
+                    }
+                    let types = info.publisher_types();
+                    let ros_type = match types.as_slice() {
+                        [] => continue, // only subscribers so far
+                        [one] if registry::find(one).is_some() => one.clone(),
+                        _ => {
+                            let why = if types.len() == 1 {
+                                format!("type {} is unknown to this build", types[0])
+                            } else {
+                                format!("it is published with several types ({})", types.join(", "))
+                            };
+                            if explicit {
+                                bail!("topic {name}: {why}");
+                            }
+                            if !warned_unknown.iter().any(|u| u == name) {
+                                node.info(&format!("not recording {name}: {why}"));
+                                warned_unknown.push(name.to_string());
+                            }
+                            continue;
+                        }
+                    };
+                    // What `ros2 topic echo` would ask for: matching every publisher.
+                    let q = ToolNode::subscription_qos(info.subscription_qos(), 10);
+                    add(&mut node, &mut bag, &mut recorded, &mut plants, &mut incoming, name, &ros_type, &q)?;
+                    undiscovered.retain(|u| u != name);
+                    node.info(&format!("recording {name} [{ros_type}]"));
+                }
+            }
+            _ = quiet, if completed_at.is_some() => {
+                stopped_on_completion = true;
+                break;
+            }
+            _ = interruption.wait() => break,
+        }
+    }
+    if stopped_on_completion {
+        losses.extend(tail_missing(&recorded, total));
+    }
+    // The study's nodes need not wait for this recorder any more.
+    for p in &plants {
+        acknowledge(p, node.now(), false)?;
+    }
+    if let Some(done) = &done_pub {
+        done.publish(RecorderProgress {
+            header: Header::at(node.now()),
+            turbine: own_ns.clone(),
+            recording: false,
+            ..RecorderProgress::default()
+        })
+        .map_err(|e| anyhow!("publishing record_ack: {e:?}"))?;
+    }
+    let counts: Vec<String> = recorded
+        .iter()
+        .map(|r| format!("{} {}", r.name, bag.count(r.id)))
+        .collect();
+    let meta = bag.finish()?;
+    node.info(&format!(
+        "bag {} finished: {} messages ({})",
+        settings.output,
+        meta.message_count,
+        counts.join(", ")
+    ));
+    if !undiscovered.is_empty() {
+        node.info(&format!(
+            "never published, not in the bag: {}",
+            undiscovered.join(", ")
+        ));
+    }
+    // Let the last word reach the nodes waiting for it (else they wait RECORDER_SILENCE).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    if !losses.is_empty() {
+        bail!(
+            "the bag is incomplete: {} (and {} more)",
+            losses[0],
+            losses.len() - 1
+        );
+    }
+    Ok(())
+}
+
+/// Tells a plant which of its states are in the bag (and whether this recorder goes on).
+fn acknowledge(p: &PlantAcks, now: f64, recording: bool) -> Result<()> {
+    p.publisher
+        .publish(RecorderProgress {
+            header: Header::at(now),
+            turbine: p.turbine.clone(),
+            sequence: p.last.0,
+            step: p.last.1,
+            generator_states: p.acked,
+            recording,
+        })
+        .map_err(|e| anyhow!("publishing record_ack of {}: {e:?}", p.turbine))
+}
+
+/// The per-sample topics that lack the study's last samples (of `total`), as loss messages.
+fn tail_missing(recorded: &[Recorded], total: Option<u64>) -> Vec<String> {
+    let Some(total) = total else {
+        return Vec::new();
+    };
+    recorded
+        .iter()
+        .filter(|r| r.per_sample)
+        .filter_map(|r| {
+            let got = r.last.map_or(0, |(sequence, _)| sequence + 1);
+            (got < total).then(|| {
+                format!(
+                    "{}: samples {got}..{total} never arrived (the study completed)",
+                    r.name
+                )
+            })
+        })
+        .collect()
+}
+
+/// A lost or repeated message on a sequenced study topic.
+fn sequence_problem(r: &Recorded, pos: (u64, u32)) -> Option<String> {
+    let (seq, step) = pos;
+    let ok = match r.last {
+        // A recorder that joins late starts wherever the study is.
+        None => true,
+        Some((ls, lst)) if r.stepped => (seq == ls && step == lst + 1) || (seq > ls && step == 0),
+        Some((ls, _)) => seq == ls + 1,
+    };
+    (!ok).then(|| format!("{}: message {}/{} after {:?}", r.name, seq, step, r.last))
+}
