@@ -1,6 +1,9 @@
 //! `turbine launch FILE [name:=value …]`: runs a ROS 2 YAML launch file without ROS installed.
 //! Each node is its own process, started with the command line `ros2 launch` would give it; its
-//! output is forwarded with a `[name]` prefix. The launch ends when every process has exited
+//! output is forwarded with a `[name]` prefix. A `node_container` is one process too,
+//! `turbine_container` with its composable nodes on its command line (`-- --load PLUGIN
+//! --ros-args …` per node, instead of launch_ros' calls of the container's `_container/load_node`
+//! service), prefixed `[container name]` and supervised like a node. The launch ends when every process has exited
 //! successfully, on Ctrl-C, or — with a non-zero exit naming it — when any process fails.
 //!
 //! Progress: when standard error is a terminal (and not `--quiet`), an indicatif progress line
@@ -263,15 +266,27 @@ fn start(
         }
         Executable::Command(cmd) => (find_executable(None, &cmd[0])?, cmd[1..].to_vec()),
     };
-    let params_file = match spec.params_yaml() {
-        Some(yaml) => {
-            let f = params_dir.join(format!("launch_params_{index}.yaml"));
-            std::fs::write(&f, yaml).with_context(|| format!("writing {}", f.display()))?;
-            Some(f)
-        }
-        None => None,
+    let write = |yaml: Option<String>, name: String| -> Result<Option<PathBuf>> {
+        let Some(yaml) = yaml else { return Ok(None) };
+        let f = params_dir.join(name);
+        std::fs::write(&f, yaml).with_context(|| format!("writing {}", f.display()))?;
+        Ok(Some(f))
     };
+    let params_file = write(spec.params_yaml(), format!("launch_params_{index}.yaml"))?;
     argv.extend(spec.ros_arguments(params_file.as_deref()));
+    // A container: its composable nodes, each with its own parameters file.
+    let node_files = spec
+        .composable_nodes
+        .iter()
+        .enumerate()
+        .map(|(j, c)| {
+            write(
+                c.ros.params_yaml(),
+                format!("launch_params_{index}_{j}.yaml"),
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    argv.extend(spec.load_arguments(&node_files));
     let mut child = Command::new(&program)
         .args(&argv)
         .envs(spec.env.iter().cloned())
@@ -335,10 +350,43 @@ fn describe(status: &ExitStatus) -> String {
     }
 }
 
-/// Loads a launch file and prints what it would run.
+/// The container executable `turbine launch` runs a `node_container` with.
+const CONTAINER_EXEC: &str = "turbine_container";
+
+/// Loads a launch file and checks its containers: each is `turbine_container`, each composable
+/// node a plugin of the registry (`turbine_nodes::plugins`), before anything starts.
 pub fn plan(file: &Path, args: &[String]) -> Result<LaunchPlan> {
     let args = parse_launch_args(args).map_err(anyhow::Error::msg)?;
-    Ok(load(file, &args, &find_pkg_share)?)
+    let plan = load(file, &args, &find_pkg_share)?;
+    for p in plan.processes.iter().filter(|p| p.is_container()) {
+        let exec = match &p.executable {
+            Executable::Node { exec, .. } => exec.as_str(),
+            Executable::Command(cmd) => cmd[0].as_str(),
+        };
+        if Path::new(exec).file_name().and_then(|n| n.to_str()) != Some(CONTAINER_EXEC) {
+            bail!(
+                "{}: container {} runs `{exec}`: `turbine launch` hosts composable nodes only in \
+                 `{CONTAINER_EXEC}` (pkg turbine_nodes), which takes them on its command line",
+                file.display(),
+                p.label
+            );
+        }
+        for c in &p.composable_nodes {
+            if turbine_nodes::plugins::find(&c.plugin).is_none() || c.pkg != "turbine_nodes" {
+                bail!(
+                    "{}: composable node {} of container {}: unknown plugin `{}` of package `{}` \
+                     (known: {}, of package turbine_nodes)",
+                    file.display(),
+                    c.label,
+                    p.label,
+                    c.plugin,
+                    c.pkg,
+                    turbine_nodes::plugins::names()
+                );
+            }
+        }
+    }
+    Ok(plan)
 }
 
 /// Runs a launch file to the end.
@@ -350,7 +398,18 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
     if options.dry_run {
         for (i, p) in plan.processes.iter().enumerate() {
             let yaml = p.params_yaml();
-            let argv = p.ros_arguments(yaml.as_ref().map(|_| Path::new("<params>")));
+            let mut argv = p.ros_arguments(yaml.as_ref().map(|_| Path::new("<params>")));
+            let node_yaml: Vec<Option<String>> = p
+                .composable_nodes
+                .iter()
+                .map(|c| c.ros.params_yaml())
+                .collect();
+            let node_files: Vec<Option<PathBuf>> = node_yaml
+                .iter()
+                .enumerate()
+                .map(|(j, y)| y.as_ref().map(|_| PathBuf::from(format!("<params_{j}>"))))
+                .collect();
+            argv.extend(p.load_arguments(&node_files));
             println!(
                 "{} {:?} {} {}",
                 p.label,
@@ -358,11 +417,16 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
                 p.args.join(" "),
                 argv.join(" ")
             );
+            let show = |name: String, y: &str| {
+                println!("  {name}:\n{}", y.trim_end().replace('\n', "\n    "));
+            };
             if let Some(y) = yaml {
-                println!(
-                    "  <params> of process {i}:\n{}",
-                    y.trim_end().replace('\n', "\n    ")
-                );
+                show(format!("<params> of process {i}"), &y);
+            }
+            for (j, (c, y)) in p.composable_nodes.iter().zip(&node_yaml).enumerate() {
+                if let Some(y) = y {
+                    show(format!("<params_{j}> of {} in process {i}", c.label), y);
+                }
             }
         }
         return Ok(());

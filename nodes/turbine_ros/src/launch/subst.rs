@@ -1,0 +1,127 @@
+//! The launch context of one file (its path, directory, launch arguments and pushed namespace)
+//! and the `$(…)` substitutions: `$(var x)`, `$(env X [default])`, `$(dirname)`,
+//! `$(find-pkg-share pkg)`, and the string comparisons of `$(eval …)`.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use super::{LaunchError, ShareResolver};
+
+pub(super) struct Context<'a> {
+    pub(super) path: String,
+    pub(super) dir: PathBuf,
+    pub(super) vars: BTreeMap<String, String>,
+    pub(super) namespace: Vec<String>,
+    pub(super) share: ShareResolver<'a>,
+}
+
+impl Context<'_> {
+    pub(super) fn err(&self, message: impl Into<String>) -> LaunchError {
+        LaunchError::Structure {
+            path: self.path.clone(),
+            message: message.into(),
+        }
+    }
+
+    /// Applies `$(…)` substitutions.
+    pub(super) fn subst(&self, text: &str) -> Result<String, LaunchError> {
+        let mut out = String::new();
+        let mut rest = text;
+        while let Some(start) = rest.find("$(") {
+            out.push_str(&rest[..start]);
+            let after = &rest[start + 2..];
+            // The matching parenthesis: substitutions nest, `$(eval "'$(var x)' != ''")`.
+            let mut depth = 0usize;
+            let end = after
+                .char_indices()
+                .find(|&(_, c)| match c {
+                    '(' => {
+                        depth += 1;
+                        false
+                    }
+                    ')' if depth == 0 => true,
+                    ')' => {
+                        depth -= 1;
+                        false
+                    }
+                    _ => false,
+                })
+                .map(|(i, _)| i)
+                .ok_or_else(|| self.err(format!("unclosed substitution in `{text}`")))?;
+            let inner = self.subst(&after[..end])?;
+            let mut words = inner.split_whitespace();
+            let kind = words.next().unwrap_or("");
+            let args: Vec<&str> = words.collect();
+            let value = match (kind, args.as_slice()) {
+                ("eval", _) => {
+                    let expr = inner.trim_start()["eval".len()..].trim();
+                    eval_comparison(expr).ok_or_else(|| {
+                        self.err(format!(
+                            "$(eval {expr}): this launcher evaluates only string comparisons \
+                             ('a' == 'b', 'a' != 'b') and true/false"
+                        ))
+                    })?
+                }
+                ("var", [name]) => self.vars.get(*name).cloned().ok_or_else(|| {
+                    self.err(format!("$(var {name}): no launch argument `{name}`"))
+                })?,
+                ("env", [name]) => std::env::var(name).map_err(|_| {
+                    self.err(format!("$(env {name}): environment variable not set"))
+                })?,
+                ("env", [name, default @ ..]) => {
+                    std::env::var(name).unwrap_or_else(|_| default.join(" "))
+                }
+                ("dirname", []) => self.dir.display().to_string(),
+                ("find-pkg-share", [pkg]) => (self.share)(pkg)
+                    .ok_or_else(|| self.err(format!("$(find-pkg-share {pkg}): package not found")))?
+                    .display()
+                    .to_string(),
+                _ => return Err(self.err(format!("unsupported substitution `$({inner})`"))),
+            };
+            out.push_str(&value);
+            rest = &after[end + 1..];
+        }
+        out.push_str(rest);
+        Ok(out)
+    }
+
+    pub(super) fn current_namespace(&self) -> Option<String> {
+        if self.namespace.is_empty() {
+            None
+        } else {
+            Some(format!("/{}", self.namespace.join("/")))
+        }
+    }
+}
+
+/// The subset of Python that launch files here use in `$(eval …)`: a comparison of two quoted
+/// strings with `==` or `!=`, or a literal `True`/`False`; gives `true`/`false`.
+pub(super) fn eval_comparison(expr: &str) -> Option<String> {
+    let expr = expr.trim();
+    let expr = expr
+        .strip_prefix('"')
+        .and_then(|e| e.strip_suffix('"'))
+        .unwrap_or(expr)
+        .trim();
+    match expr {
+        "True" | "true" => return Some("true".into()),
+        "False" | "false" => return Some("false".into()),
+        _ => {}
+    }
+    let unquote = |s: &str| -> Option<String> {
+        let s = s.trim();
+        let q = s.chars().next()?;
+        if (q == '\'' || q == '"') && s.len() >= 2 && s.ends_with(q) {
+            Some(s[1..s.len() - 1].to_string())
+        } else {
+            None
+        }
+    };
+    let (op, (a, b)) = if let Some(p) = expr.split_once("!=") {
+        ("!=", p)
+    } else {
+        ("==", expr.split_once("==")?)
+    };
+    let (a, b) = (unquote(a)?, unquote(b)?);
+    Some(((a == b) == (op == "==")).to_string())
+}

@@ -1,0 +1,423 @@
+//! Tests of the launch file reader.
+
+use std::path::{Path, PathBuf};
+
+use super::subst::eval_comparison;
+use super::*;
+
+fn no_share(_: &str) -> Option<PathBuf> {
+    None
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const TURBINE: &str = r#"
+launch:
+- arg: {name: gamma, default: "1.0"}
+- arg: {name: wind, default: ""}
+- arg: {name: record, default: "false"}
+- node:
+    pkg: turbine_nodes
+    exec: generator_plant
+    name: plant
+    namespace: turbine
+    args: "--quiet"
+    param:
+    - {name: gamma, value: "$(var gamma)"}
+    - {name: gains, param: [{name: kp, value: 2}]}
+    - {name: turbines, value: ["/a", "$(var gamma)"]}
+    - {from: "$(dirname)/params.yaml"}
+    remap:
+    - {from: wind, to: /wind}
+- executable: {cmd: "recorder -o $(var wind)x", name: rec, if: "$(var record)"}
+"#;
+
+#[test]
+fn node_with_params_remaps_and_args() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(d.path(), "t.launch.yaml", TURBINE);
+    let plan = load(&f, &[("gamma".into(), "0.8".into())], &no_share).unwrap();
+    assert_eq!(plan.processes.len(), 1);
+    let p = &plan.processes[0];
+    assert_eq!(p.label, "/turbine/plant");
+    assert_eq!(p.args, vec!["--quiet"]);
+    let ros = p.ros.as_ref().unwrap();
+    assert_eq!(ros.namespace.as_deref(), Some("/turbine"));
+    assert_eq!(
+        ros.params,
+        vec![
+            ("gamma".into(), ParamValue::Double(0.8)),
+            ("gains.kp".into(), ParamValue::Integer(2)),
+            (
+                "turbines".into(),
+                ParamValue::StringArray(vec!["/a".into(), "0.8".into()])
+            ),
+        ]
+    );
+    let dir = std::fs::canonicalize(d.path()).unwrap();
+    assert_eq!(ros.param_files, vec![dir.join("params.yaml")]);
+    let yaml = p.params_yaml().unwrap();
+    assert!(
+        yaml.starts_with("/turbine/plant:\n  ros__parameters:\n    gamma: 0.8\n"),
+        "{yaml}"
+    );
+    let a = p.ros_arguments(Some(Path::new("/tmp/lp")));
+    assert_eq!(
+        a.join(" "),
+        format!(
+            "--ros-args -r __node:=plant -r __ns:=/turbine --params-file {} --params-file /tmp/lp -r wind:=/wind",
+            dir.join("params.yaml").display()
+        )
+    );
+    // The conditional executable appears when asked for.
+    let plan = load(
+        &f,
+        &[
+            ("record".into(), "true".into()),
+            ("wind".into(), "w".into()),
+        ],
+        &no_share,
+    )
+    .unwrap();
+    assert_eq!(
+        plan.processes[1].executable,
+        Executable::Command(vec!["recorder".into(), "-o".into(), "wx".into()])
+    );
+    assert_eq!(plan.args["record"], "true");
+}
+
+#[test]
+fn eval_compares_strings_and_nests() {
+    assert_eq!(
+        eval_comparison("\"'/tmp/b' != ''\"").as_deref(),
+        Some("true")
+    );
+    assert_eq!(eval_comparison("'' != ''").as_deref(), Some("false"));
+    assert_eq!(eval_comparison("\"a\" == 'a'").as_deref(), Some("true"));
+    assert_eq!(eval_comparison("True").as_deref(), Some("true"));
+    assert_eq!(eval_comparison("1 + 2"), None);
+    let d = tempfile::tempdir().unwrap();
+    let f = write(
+        d.path(),
+        "r.launch.yaml",
+        r#"
+launch:
+- arg: {name: record, default: ""}
+- executable: {cmd: "rec $(var record)", name: rec, if: "$(eval \"'$(var record)' != ''\")"}
+- executable: {cmd: "bad", name: bad, if: "$(eval '$(var record)' in ['x'])", unless: "true"}
+"#,
+    );
+    assert!(
+        load(&f, &[], &no_share).is_err(),
+        "unsupported eval is an error"
+    );
+    let text = std::fs::read_to_string(&f).unwrap();
+    let text: String = text
+        .lines()
+        .filter(|l| !l.contains("bad"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&f, text).unwrap();
+    assert!(load(&f, &[], &no_share).unwrap().processes.is_empty());
+    let plan = load(&f, &[("record".into(), "/tmp/b".into())], &no_share).unwrap();
+    assert_eq!(
+        plan.processes[0].executable,
+        Executable::Command(vec!["rec".into(), "/tmp/b".into()])
+    );
+}
+
+#[test]
+fn include_and_groups_push_namespaces() {
+    let d = tempfile::tempdir().unwrap();
+    write(d.path(), "t.launch.yaml", TURBINE);
+    let f = write(
+        d.path(),
+        "study.launch.yaml",
+        r#"
+launch:
+- arg: {name: method, default: steady-state}
+- node: {exec: wind_replay, name: replay, param: [{name: method, value: "$(var method)"}]}
+- group:
+    children:
+    - push-ros-namespace: {namespace: gamma_0_9}
+    - include:
+        file: "$(dirname)/t.launch.yaml"
+        arg: [{name: gamma, value: "0.9"}]
+- group:
+    namespace: gamma_0_8
+    children:
+    - include: {file: t.launch.yaml, arg: [{name: gamma, value: "0.8"}]}
+"#,
+    );
+    let plan = load(&f, &[], &no_share).unwrap();
+    let labels: Vec<&str> = plan.processes.iter().map(|p| p.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        vec![
+            "/replay",
+            "/gamma_0_9/turbine/plant",
+            "/gamma_0_8/turbine/plant"
+        ]
+    );
+    assert_eq!(
+        plan.processes[1].ros.as_ref().unwrap().params[0],
+        ("gamma".into(), ParamValue::Double(0.9))
+    );
+    assert_eq!(
+        plan.processes[0].ros.as_ref().unwrap().params[0],
+        ("method".into(), ParamValue::String("steady-state".into()))
+    );
+}
+
+#[test]
+fn bad_launch_files() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(d.path(), "t.launch.yaml", TURBINE);
+    let e = load(&f, &[("gama".into(), "1".into())], &no_share).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("unknown launch argument `gama` (declared: gamma, wind, record)"),
+        "{e}"
+    );
+    let cases = [
+        ("a.yaml", "launch: [1", "invalid YAML"),
+        ("b.yaml", "nodes: []", "the top level must be `launch:`"),
+        (
+            "c.yaml",
+            "launch:\n- node: {name: x}\n",
+            "`node` needs an `exec`",
+        ),
+        (
+            "d.yaml",
+            "launch:\n- timer: {period: 1}\n",
+            "unsupported launch entry `timer`",
+        ),
+        (
+            "e.yaml",
+            "launch:\n- arg: {name: x}\n",
+            "launch argument `x` has no default",
+        ),
+        (
+            "f.yaml",
+            "launch:\n- node: {exec: a, name: \"$(var nope)\"}\n",
+            "$(var nope): no launch argument `nope`",
+        ),
+        (
+            "g.yaml",
+            "launch:\n- node: {exec: a, if: maybe}\n",
+            "`if: maybe` is not true or false",
+        ),
+        (
+            "h.yaml",
+            "launch:\n- include: {file: missing.yaml}\n",
+            "missing.yaml: cannot read launch file",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let f = write(d.path(), name, text);
+        let e = load(&f, &[], &no_share).unwrap_err();
+        assert!(e.to_string().contains(expected), "{name}: {e}");
+    }
+    assert!(parse_launch_args(&["a=b".into()]).is_err());
+    assert_eq!(
+        parse_launch_args(&["a:=b".into()]).unwrap(),
+        vec![("a".into(), "b".into())]
+    );
+}
+
+const CONTAINER: &str = r#"
+launch:
+- arg: {name: turbine, default: gamma_0_9}
+- arg: {name: gamma, default: "0.9"}
+- arg: {name: composition, default: "true"}
+- node_container:
+    pkg: turbine_nodes
+    exec: turbine_container
+    name: "$(var turbine)_container"
+    namespace: ''
+    if: "$(var composition)"
+    composable_node:
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::RegimeController
+      name: regime_controller
+      namespace: "$(var turbine)"
+      remap: [{from: wind, to: /wind}]
+      extra_arg: [{name: use_intra_process_comms, value: true}]
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::GeneratorPlant
+      name: generator_plant
+      namespace: "$(var turbine)"
+      param:
+      - {from: "$(dirname)/params.yaml"}
+      - {name: gamma, value: "$(var gamma)"}
+      - {name: limits, param: [{name: max, value: 2}]}
+- node: {pkg: turbine_nodes, exec: wind_replay, name: wind_replay, unless: "$(var composition)"}
+"#;
+
+#[test]
+fn containers_hold_their_composable_nodes() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(d.path(), "c.launch.yaml", CONTAINER);
+    let plan = load(&f, &[], &no_share).unwrap();
+    assert_eq!(plan.processes.len(), 1);
+    let c = &plan.processes[0];
+    assert!(c.is_container());
+    assert_eq!(c.label, "/gamma_0_9_container");
+    assert_eq!(
+        c.executable,
+        Executable::Node {
+            pkg: Some("turbine_nodes".into()),
+            exec: "turbine_container".into()
+        }
+    );
+    // `namespace: ''` is no namespace.
+    assert_eq!(c.ros.as_ref().unwrap().namespace, None);
+    let labels: Vec<&str> = c
+        .composable_nodes
+        .iter()
+        .map(|n| n.label.as_str())
+        .collect();
+    assert_eq!(
+        labels,
+        ["/gamma_0_9/regime_controller", "/gamma_0_9/generator_plant"]
+    );
+    let (ctl, plant) = (&c.composable_nodes[0], &c.composable_nodes[1]);
+    assert_eq!(ctl.plugin, "turbine_nodes::RegimeController");
+    assert_eq!(ctl.pkg, "turbine_nodes");
+    assert_eq!(ctl.ros.remaps, vec![("wind".into(), "/wind".into())]);
+    assert_eq!(
+        ctl.extra_args,
+        vec![("use_intra_process_comms".into(), ParamValue::Bool(true))]
+    );
+    assert_eq!(
+        plant.ros.params,
+        vec![
+            ("gamma".into(), ParamValue::Double(0.9)),
+            ("limits.max".into(), ParamValue::Integer(2)),
+        ]
+    );
+    let dir = std::fs::canonicalize(d.path()).unwrap();
+    assert_eq!(plant.ros.param_files, vec![dir.join("params.yaml")]);
+    assert_eq!(ctl.ros.params_yaml(), None);
+    assert_eq!(
+        plant.ros.params_yaml().unwrap(),
+        "/gamma_0_9/generator_plant:\n  ros__parameters:\n    gamma: 0.9\n    limits.max: 2\n"
+    );
+    // The container's command line: its own ROS arguments, then one block per node.
+    let mut argv = c.ros_arguments(None);
+    argv.extend(c.load_arguments(&[None, Some(PathBuf::from("/tmp/p1"))]));
+    assert_eq!(
+        argv.join(" "),
+        format!(
+            "--ros-args -r __node:=gamma_0_9_container \
+             -- --load turbine_nodes::RegimeController --ros-args -r __node:=regime_controller -r __ns:=/gamma_0_9 -r wind:=/wind \
+             -- --load turbine_nodes::GeneratorPlant --ros-args -r __node:=generator_plant -r __ns:=/gamma_0_9 --params-file {} --params-file /tmp/p1",
+            dir.join("params.yaml").display()
+        )
+    );
+    // `unless` on the alternative.
+    let plan = load(&f, &[("composition".into(), "false".into())], &no_share).unwrap();
+    assert_eq!(plan.processes.len(), 1);
+    assert_eq!(plan.processes[0].label, "/wind_replay");
+    assert!(!plan.processes[0].is_container());
+    assert!(plan.processes[0].load_arguments(&[]).is_empty());
+}
+
+#[test]
+fn pushed_namespaces_and_includes_apply_to_composable_nodes() {
+    let d = tempfile::tempdir().unwrap();
+    write(d.path(), "c.launch.yaml", CONTAINER);
+    let f = write(
+        d.path(),
+        "fleet.launch.yaml",
+        r#"
+launch:
+- group:
+    children:
+    - push-ros-namespace: {namespace: fleet}
+    - include: {file: c.launch.yaml, arg: [{name: turbine, value: t1}, {name: gamma, value: "0.8"}]}
+    - node_container:
+        exec: turbine_container
+        name: c2
+        composable_node:
+        - {pkg: turbine_nodes, plugin: turbine_nodes::WindReplay, name: replay}
+        - {pkg: turbine_nodes, plugin: turbine_nodes::EnergyAccountant, name: acc, namespace: /abs}
+"#,
+    );
+    let plan = load(&f, &[], &no_share).unwrap();
+    let labels: Vec<&str> = plan.processes.iter().map(|p| p.label.as_str()).collect();
+    assert_eq!(labels, ["/fleet/t1_container", "/fleet/c2"]);
+    let nodes: Vec<&str> = plan
+        .processes
+        .iter()
+        .flat_map(|p| p.composable_nodes.iter().map(|c| c.label.as_str()))
+        .collect();
+    assert_eq!(
+        nodes,
+        [
+            "/fleet/t1/regime_controller",
+            "/fleet/t1/generator_plant",
+            "/fleet/replay",
+            "/abs/acc"
+        ]
+    );
+    assert_eq!(
+        plan.processes[0].composable_nodes[1].ros.params[0],
+        ("gamma".into(), ParamValue::Double(0.8))
+    );
+    assert_eq!(
+        plan.processes[1].ros.as_ref().unwrap().namespace.as_deref(),
+        Some("/fleet")
+    );
+}
+
+#[test]
+fn bad_containers() {
+    let d = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "a.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c}\n",
+            "`node_container` /c has no `composable_node:` entries",
+        ),
+        (
+            "b.yaml",
+            "launch:\n- node_container: {exec: turbine_container, composable_node: [{pkg: p, plugin: q, name: n}]}\n",
+            "`node_container` turbine_container needs a `name`",
+        ),
+        (
+            "c.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, name: n}]}\n",
+            "a `composable_node` of /c needs a `plugin`",
+        ),
+        (
+            "d.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: q, name: n, if: 'true'}]}\n",
+            "composable node n of /c: launch_ros has no `if` on a `composable_node`",
+        ),
+        (
+            "e.yaml",
+            "launch:\n- composable_node: {pkg: p, plugin: q, name: n}\n",
+            "`composable_node` belongs in a `node_container`",
+        ),
+        (
+            "f.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: q, name: n, remap: [{from: a}]}]}\n",
+            "a `remap` needs `from` and `to`",
+        ),
+        (
+            "g.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: \"$(var x)\", name: n}]}\n",
+            "$(var x): no launch argument `x`",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let f = write(d.path(), name, text);
+        let e = load(&f, &[], &no_share).unwrap_err();
+        assert!(e.to_string().contains(expected), "{name}: {e}");
+    }
+}
