@@ -243,7 +243,20 @@ impl ToolNode {
             .map_err(dds("client"))?;
         let call = async {
             client.wait_for_service(&self.node).await;
-            client.async_call_service(request).await
+            // Seeing the service does not mean that its request reader has matched this
+            // client's writer yet (discovery is not symmetric in time), and a request sent
+            // before is lost: ask again every second until an answer comes.
+            loop {
+                match tokio::time::timeout(
+                    Duration::from_secs(1),
+                    client.async_call_service(request.clone()),
+                )
+                .await
+                {
+                    Ok(answer) => break answer,
+                    Err(_) => continue,
+                }
+            }
         };
         tokio::time::timeout(timeout, call)
             .await
