@@ -1,9 +1,12 @@
 # The paper's study over DDS: gamma in {1.0, 0.9, 0.8, 0.7} side by side, one wind replay and one
-# energy accountant serving all four turbines (10 processes: mind the participant limit of about
-# 12 per host over loopback), losses against the gamma = 1 turbine.
+# energy accountant serving all four turbines, losses against the gamma = 1 turbine. Each
+# turbine's controller and plant share one process and DDS participant (a turbine_container,
+# `composition:=true`, the default): 6 processes and participants; `composition:=false` runs the
+# 10 nodes as 10 processes (mind the participant limit of about 12 per host over loopback).
 #   ros2 launch launch_configs/paper_study.launch.yaml report:=study.json
 #   turbine launch launch_configs/paper_study.launch.yaml method:=dynamic report:=study.json
-#   turbine launch launch_configs/paper_study.launch.yaml foxglove:=true speedup:=600   # live view in Foxglove (an 11th process)
+#   turbine launch launch_configs/paper_study.launch.yaml foxglove:=true speedup:=600   # live view in Foxglove (one more process)
+#   turbine launch launch_configs/paper_study.launch.yaml composition:=false           # every node its own process
 launch:
 - arg: {name: wind, default: "", description: "wind CSV; empty: the bundled La Haute Borne 2014 year"}
 - arg: {name: method, default: "steady-state", description: "steady-state | dynamic"}
@@ -15,6 +18,7 @@ launch:
 - arg: {name: record_version, default: "9", description: "metadata.yaml version of the bag: 9 (Jazzy and later) or 5 (Humble)"}
 - arg: {name: foxglove, default: "false", description: "true: serve the topics to Foxglove (WebSocket, foxglove.sdk.v1) for a live view"}
 - arg: {name: foxglove_port, default: "8765", description: "TCP port of the Foxglove WebSocket server (on 127.0.0.1)"}
+- arg: {name: composition, default: "true", description: "true: each turbine's controller and plant in one turbine_container process; false: every node its own process"}
 - node:
     pkg: turbine_nodes
     exec: wind_replay
@@ -66,25 +70,45 @@ launch:
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}
     - {name: speedup, value: "$(var speedup)"}
+- include:
+    if: "$(var composition)"
+    file: "$(dirname)/gamma_turbine_container.launch.yaml"
+    arg: [{name: turbine, value: gamma_1_0}, {name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
+    unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_1_0}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
         arg: [{name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+- include:
+    if: "$(var composition)"
+    file: "$(dirname)/gamma_turbine_container.launch.yaml"
+    arg: [{name: turbine, value: gamma_0_9}, {name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
+    unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_0_9}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
         arg: [{name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+- include:
+    if: "$(var composition)"
+    file: "$(dirname)/gamma_turbine_container.launch.yaml"
+    arg: [{name: turbine, value: gamma_0_8}, {name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
+    unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_0_8}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
         arg: [{name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+- include:
+    if: "$(var composition)"
+    file: "$(dirname)/gamma_turbine_container.launch.yaml"
+    arg: [{name: turbine, value: gamma_0_7}, {name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
+    unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_0_7}
     - include:

@@ -3,6 +3,7 @@
 
 mod bad_input;
 mod bags;
+mod containers;
 mod foxglove;
 mod interop;
 mod live;

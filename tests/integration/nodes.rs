@@ -12,10 +12,10 @@ use turbine_tests::{
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
 /// January 2014: 31 days of 10-min rows.
-const MONTH: usize = 4464;
+pub(crate) const MONTH: usize = 4464;
 
 /// Runs `turbine launch FILE args…` on its own domain; returns the report.
-fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value {
+pub(crate) fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value {
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report.json");
     let mut cmd = command("turbine");
@@ -45,7 +45,7 @@ fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value 
     serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap()
 }
 
-fn in_process(rows: usize, extra: &[&str]) -> Value {
+pub(crate) fn in_process(rows: usize, extra: &[&str]) -> Value {
     let dir = tempfile::tempdir().unwrap();
     let wind = head_of(WIND, rows, dir.path());
     let mut args = vec![
@@ -62,7 +62,7 @@ fn in_process(rows: usize, extra: &[&str]) -> Value {
     serde_json::from_str(&stdout(&o)).unwrap()
 }
 
-fn check_execution(r: &Value, turbines: usize, reference: &str) {
+pub(crate) fn check_execution(r: &Value, turbines: usize, reference: &str) {
     let x = &r["execution"];
     assert_eq!(x["transport"], "dds");
     assert_eq!(x["mode"], "lockstep");

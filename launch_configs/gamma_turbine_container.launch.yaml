@@ -1,0 +1,46 @@
+# The controller and plant of one turbine of a fleet composed in one process (one DDS
+# participant instead of two): a `turbine_container` named `<turbine>_container` at `/`, holding
+# `/<turbine>/regime_controller` and `/<turbine>/generator_plant` with the same parameters and
+# remaps as gamma_turbine.launch.yaml gives the two separate processes. For paper_study.launch.yaml
+# (include it at the root, not inside a pushed namespace).
+launch:
+- arg: {name: turbine, description: "the turbine's namespace, e.g. gamma_0_9"}
+- arg: {name: gamma}
+- arg: {name: method, default: "steady-state"}
+- arg: {name: speedup, default: "0"}
+- arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
+- arg: {name: record, default: "", description: "bag being recorded of the study (the nodes then wait for the recorder)"}
+- node_container:
+    pkg: turbine_nodes
+    exec: turbine_container
+    name: "$(var turbine)_container"
+    namespace: ''
+    output: screen
+    composable_node:
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::RegimeController
+      name: regime_controller
+      namespace: "$(var turbine)"
+      param:
+      - {from: "$(var params_file)"}
+      - {name: use_sim_time, value: true}
+      - {name: method, value: "$(var method)"}
+      - {name: speedup, value: "$(var speedup)"}
+      - {name: record, value: "$(var record)"}
+      remap:
+      - {from: wind, to: /wind}
+      - {from: study_progress, to: /study_progress}
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::GeneratorPlant
+      name: generator_plant
+      namespace: "$(var turbine)"
+      param:
+      - {from: "$(var params_file)"}
+      - {name: use_sim_time, value: true}
+      - {name: gamma, value: "$(var gamma)"}
+      - {name: method, value: "$(var method)"}
+      - {name: speedup, value: "$(var speedup)"}
+      - {name: record, value: "$(var record)"}
+      remap:
+      - {from: wind, to: /wind}
+      - {from: study_progress, to: /study_progress}
