@@ -12,6 +12,7 @@ use crate::study::graph::{
 use crate::study::report::{MonitorReport, Report, ScenarioInfo, compensation_result};
 use crate::study::{GammaRun, Method, Study, StudyError};
 use crate::wind::Series;
+use crate::wind::turbulence::KaimalTurbulence;
 
 /// What a study adds to the paper's.
 #[derive(Clone, Debug, Default)]
@@ -93,65 +94,229 @@ pub fn run_extended(
     method: Method,
     ext: &Extensions,
 ) -> Result<ExtendedRun, StudyError> {
-    let graph = |e: GraphError| StudyError::Graph(e.to_string());
-    let mut plant = PlantCore::new(turbine, gamma, method, &ext.scenario)?;
-    let controller = ControllerCore::new(turbine, ext.compensate);
-    let mut monitor = match &ext.monitor {
-        Some(p) => Some(
-            MonitorCore::new(turbine, method, p, ext.compensate)
-                .map_err(|e| StudyError::Graph(e.to_string()))?,
-        ),
-        None if ext.compensate => {
-            return Err(StudyError::Graph(
-                "compensation needs the torque monitor's estimate".into(),
-            ));
-        }
-        None => None,
-    };
-    let mut books = TurbineBooks::new("in-process", method);
-    let mut monitor_books = MonitorBooks::default();
-    // Steady-state: the compensation uses the estimate after the previous sample.
-    let mut sample_gamma_hat = 1.0;
+    let mut lane = Lane::new(turbine, gamma, method, ext)?;
     for i in 0..series.len() {
-        let w = wind_input(series, i, ext);
-        let mut step = plant.start(&w).map_err(graph)?;
+        lane.sample(&wind_input(series, i, ext), None)?;
+    }
+    lane.finish(turbine, series.len() as u64)
+}
+
+/// One turbine of a study: its plant, controller, monitor and books, fed one wind sample at a
+/// time in the node set's lockstep order.
+struct Lane {
+    gamma: f64,
+    method: Method,
+    plant: PlantCore,
+    controller: ControllerCore,
+    monitor: Option<MonitorCore>,
+    books: TurbineBooks,
+    monitor_books: MonitorBooks,
+    /// Steady-state: the compensation uses the estimate after the previous sample.
+    sample_gamma_hat: f64,
+    /// The first error (the lane stops there).
+    failed: Option<StudyError>,
+}
+
+fn graph_error(e: GraphError) -> StudyError {
+    StudyError::Graph(e.to_string())
+}
+
+impl Lane {
+    fn new(
+        turbine: &Turbine,
+        gamma: f64,
+        method: Method,
+        ext: &Extensions,
+    ) -> Result<Self, StudyError> {
+        let plant = PlantCore::new(turbine, gamma, method, &ext.scenario)?;
+        let controller = ControllerCore::new(turbine, ext.compensate);
+        let monitor = match &ext.monitor {
+            Some(p) => Some(
+                MonitorCore::new(turbine, method, p, ext.compensate)
+                    .map_err(|e| StudyError::Graph(e.to_string()))?,
+            ),
+            None if ext.compensate => {
+                return Err(StudyError::Graph(
+                    "compensation needs the torque monitor's estimate".into(),
+                ));
+            }
+            None => None,
+        };
+        Ok(Lane {
+            gamma,
+            method,
+            plant,
+            controller,
+            monitor,
+            books: TurbineBooks::new("in-process", method),
+            monitor_books: MonitorBooks::default(),
+            sample_gamma_hat: 1.0,
+            failed: None,
+        })
+    }
+
+    /// One wind sample, start to energy; `winds`: the rotor's winds of its control periods
+    /// when already synthesised (turbulence).
+    fn sample(&mut self, w: &WindInput, winds: Option<&[f64]>) -> Result<(), StudyError> {
+        let method = self.method;
+        let mut step = match winds {
+            Some(v) => self.plant.start_with_winds(w, v),
+            None => self.plant.start(w),
+        }
+        .map_err(graph_error)?;
         let energy = loop {
             match step {
                 PlantStep::Energy(settled, e) => {
-                    if let (Some(s), Some(m)) = (settled, monitor.as_mut()) {
-                        m.state(&s).map_err(graph)?;
+                    if let (Some(s), Some(m)) = (settled, self.monitor.as_mut()) {
+                        m.state(&s).map_err(graph_error)?;
                     }
                     break e;
                 }
                 PlantStep::State(s) => {
-                    let gamma_hat = match (method, monitor.as_mut()) {
-                        (Method::Dynamic, Some(m)) => m.state(&s).map_err(graph)?.gamma_hat,
-                        _ => sample_gamma_hat,
+                    let gamma_hat = match (method, self.monitor.as_mut()) {
+                        (Method::Dynamic, Some(m)) => m.state(&s).map_err(graph_error)?.gamma_hat,
+                        _ => self.sample_gamma_hat,
                     };
-                    let (cmd, scale) = controller.answer(&s, gamma_hat);
-                    if let Some(m) = monitor.as_mut() {
+                    let (cmd, scale) = self.controller.answer(&s, gamma_hat);
+                    if let Some(m) = self.monitor.as_mut() {
                         m.command(s.key, cmd.torque_ref);
                     }
-                    step = plant.command(s.key, &cmd, scale).map_err(graph)?;
+                    step = self
+                        .plant
+                        .command(s.key, &cmd, scale)
+                        .map_err(graph_error)?;
                 }
             }
         };
-        books
-            .record(&sample_record(&energy, gamma))
+        self.books
+            .record(&sample_record(&energy, self.gamma))
             .map_err(|e| StudyError::Graph(e.to_string()))?;
-        if let Some(m) = monitor.as_mut() {
+        if let Some(m) = self.monitor.as_mut() {
             let summary = m.sample_done(energy.sequence);
-            sample_gamma_hat = summary.estimate.gamma_hat;
-            monitor_books.record(&energy_summary(&energy), &summary);
+            self.sample_gamma_hat = summary.estimate.gamma_hat;
+            self.monitor_books
+                .record(&energy_summary(&energy), &summary);
+        }
+        Ok(())
+    }
+
+    /// As [`Lane::sample`], keeping the first error and doing nothing after it.
+    fn sample_or_stop(&mut self, w: &WindInput, winds: Option<&[f64]>) {
+        if self.failed.is_none()
+            && let Err(e) = self.sample(w, winds)
+        {
+            self.failed = Some(e);
         }
     }
-    let run = books
-        .run(turbine, series.len() as u64)
-        .map_err(|e| StudyError::Graph(e.to_string()))?;
-    Ok(ExtendedRun {
-        run,
-        monitor: monitor.map(|_| monitor_books.result()),
-    })
+
+    fn finish(self, turbine: &Turbine, total: u64) -> Result<ExtendedRun, StudyError> {
+        if let Some(e) = self.failed {
+            return Err(e);
+        }
+        let run = self
+            .books
+            .run(turbine, total)
+            .map_err(|e| StudyError::Graph(e.to_string()))?;
+        Ok(ExtendedRun {
+            run,
+            monitor: self.monitor.map(|_| self.monitor_books.result()),
+        })
+    }
+}
+
+/// Wind samples per block of the turbulent driver: the winds of a block are synthesised (by all
+/// cores) before the lanes run through it.
+const TURBULENCE_BLOCK: usize = 512;
+
+/// Runs the lanes through the series side by side: without turbulence each lane on its own
+/// (spread over the cores); with it block by block, each sample's turbulent wind synthesised
+/// once for all lanes (it depends only on the sample and the settings, not on the plant).
+fn run_lanes(
+    turbine: &Turbine,
+    series: &Series,
+    method: Method,
+    ext: &Extensions,
+    lanes: &mut [Lane],
+) -> Result<(), StudyError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = cores.clamp(1, lanes.len().max(1));
+    let per_thread = lanes.len().div_ceil(threads).max(1);
+    let turbulent = method == Method::Dynamic
+        && ext.turbulence_intensity > 0.0
+        && series.samples.iter().any(|s| s.value.is_some());
+    if !turbulent {
+        parallel_mut(lanes, |lane| {
+            for i in 0..series.len() {
+                lane.sample_or_stop(&wind_input(series, i, ext), None);
+            }
+        });
+        return Ok(());
+    }
+    let settings = crate::study::LoopSettings::of(turbine);
+    let make = || {
+        KaimalTurbulence::new(
+            ext.turbulence_intensity,
+            ext.turbulence_seed,
+            settings.control_period,
+            series.step_s,
+            KaimalTurbulence::IEC_LENGTH_SCALE_M,
+        )
+        .map_err(|e| graph_error(GraphError::Turbulence(e)))
+    };
+    let mut synths = (0..threads)
+        .map(|_| make())
+        .collect::<Result<Vec<_>, _>>()?;
+    let points = synths[0].points();
+    let mut winds = vec![0.0; TURBULENCE_BLOCK.min(series.len()) * points];
+    for first in (0..series.len()).step_by(TURBULENCE_BLOCK) {
+        let n = TURBULENCE_BLOCK.min(series.len() - first);
+        let block = &mut winds[..n * points];
+        // The winds of the block's valid samples, split over the cores.
+        let per_synth = n.div_ceil(synths.len());
+        let last = synths.len();
+        std::thread::scope(|scope| {
+            for (k, (part, synth)) in block
+                .chunks_mut(per_synth * points)
+                .zip(synths.iter_mut())
+                .enumerate()
+            {
+                let mut job = move || {
+                    for (j, out) in part.chunks_exact_mut(points).enumerate() {
+                        let i = first + k * per_synth + j;
+                        if let Some(v) = series.samples[i].value {
+                            out.copy_from_slice(synth.sample(i as u64, v));
+                        }
+                    }
+                };
+                if k + 1 == last {
+                    job();
+                } else {
+                    scope.spawn(job);
+                }
+            }
+        });
+        let block = &winds[..n * points];
+        std::thread::scope(|scope| {
+            let mut chunks = lanes.chunks_mut(per_thread).peekable();
+            while let Some(chunk) = chunks.next() {
+                let mut job = move || {
+                    for lane in chunk.iter_mut() {
+                        for j in 0..n {
+                            let i = first + j;
+                            let w = &block[j * points..(j + 1) * points];
+                            lane.sample_or_stop(&wind_input(series, i, ext), Some(w));
+                        }
+                    }
+                };
+                if chunks.peek().is_none() {
+                    job();
+                } else {
+                    scope.spawn(job);
+                }
+            }
+        });
+    }
+    Ok(())
 }
 
 /// What the monitor's books need of a sample's energy message.
@@ -200,9 +365,15 @@ pub fn run_extended_study(
     if ext.compensate {
         jobs.extend(gammas.iter().map(|&g| (g, ext)));
     }
-    let results: Vec<Result<ExtendedRun, StudyError>> =
-        parallel(&jobs, |&(g, e)| run_extended(turbine, series, g, method, e));
-    let mut results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let mut lanes = jobs
+        .iter()
+        .map(|&(g, e)| Lane::new(turbine, g, method, e))
+        .collect::<Result<Vec<_>, _>>()?;
+    run_lanes(turbine, series, method, ext, &mut lanes)?;
+    let mut results = lanes
+        .into_iter()
+        .map(|lane| lane.finish(turbine, series.len() as u64))
+        .collect::<Result<Vec<_>, _>>()?;
     let compensated = ext.compensate.then(|| results.split_off(gammas.len()));
     // Ideal control: the paper's γ = 1 turbine, no faults.
     let reference = match results.iter().find(|r| r.run.operating_point.gamma == 1.0) {
@@ -266,21 +437,29 @@ pub fn attach(
     }
 }
 
-/// Runs `f` over `jobs` in scoped threads, at most as many at a time as the machine has cores.
-fn parallel<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) -> Vec<R> {
+/// Runs `f` on every item in scoped threads, at most as many at a time as the machine has cores
+/// (each thread takes the next item left).
+fn parallel_mut<J: Send>(items: &mut [J], f: impl Fn(&mut J) + Sync) {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut out = Vec::with_capacity(jobs.len());
-    for chunk in jobs.chunks(cores.max(1)) {
-        if chunk.len() == 1 {
-            out.push(f(&chunk[0]));
-            continue;
-        }
-        std::thread::scope(|scope| {
-            let handles: Vec<_> = chunk.iter().map(|j| scope.spawn(|| f(j))).collect();
-            for h in handles {
-                out.push(h.join().expect("a study thread panicked"));
-            }
-        });
+    let threads = cores.clamp(1, items.len().max(1));
+    if threads == 1 {
+        items.iter_mut().for_each(f);
+        return;
     }
-    out
+    let queue = std::sync::Mutex::new(items.iter_mut());
+    let work = || {
+        loop {
+            let next = queue.lock().expect("a study thread panicked").next();
+            match next {
+                Some(item) => f(item),
+                None => break,
+            }
+        }
+    };
+    std::thread::scope(|scope| {
+        for _ in 1..threads {
+            scope.spawn(work);
+        }
+        work();
+    });
 }

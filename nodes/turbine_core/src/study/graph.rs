@@ -239,6 +239,26 @@ impl PlantCore {
     /// A wind sample arrives (in order; in the dynamic method only when none is under way).
     /// A missing sample gives its (empty) energy; a valid one the state it starts from.
     pub fn start(&mut self, w: &WindInput) -> Result<PlantStep, GraphError> {
+        self.start_inner(w, None)
+    }
+
+    /// As [`PlantCore::start`], with the rotor's wind at each control period of the sample
+    /// given: exactly what [`KaimalTurbulence::sample`] gives for the sample's settings (the
+    /// in-process study synthesises each sample once for all its plants). Ignored in the
+    /// steady-state method and without turbulence.
+    pub fn start_with_winds(
+        &mut self,
+        w: &WindInput,
+        winds: &[f64],
+    ) -> Result<PlantStep, GraphError> {
+        self.start_inner(w, Some(winds))
+    }
+
+    fn start_inner(
+        &mut self,
+        w: &WindInput,
+        winds: Option<&[f64]>,
+    ) -> Result<PlantStep, GraphError> {
         if self.faults.is_none() {
             // The series starts `sequence` steps before this sample (a regular grid).
             let start_s = w.time - w.sequence as f64 * w.duration;
@@ -254,7 +274,13 @@ impl PlantCore {
         let (state, commanded) = match self.method {
             Method::SteadyState => (self.provisional_state(w), false),
             Method::Dynamic => {
-                self.prepare_winds(w)?;
+                match winds {
+                    Some(given) if w.turbulence_intensity > 0.0 => {
+                        self.winds.clear();
+                        self.winds.extend_from_slice(given);
+                    }
+                    _ => self.prepare_winds(w)?,
+                }
                 if w.turbulence_intensity > 0.0 {
                     // Nothing settles in turbulence.
                     self.settings.fast_forward = false;
