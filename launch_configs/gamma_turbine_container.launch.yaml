@@ -1,5 +1,5 @@
-# The controller and plant of one turbine of a fleet composed in one process (one DDS
-# participant instead of two): a `turbine_container` named `<turbine>_container` at `/`, holding
+# The controller, plant and (with `monitor`) torque monitor of one turbine of a fleet composed in
+# one process (one DDS participant instead of three): a `turbine_container` named `<turbine>_container` at `/`, holding
 # `/<turbine>/regime_controller` and `/<turbine>/generator_plant` with the same parameters and
 # remaps as gamma_turbine.launch.yaml gives the two separate processes. For paper_study.launch.yaml
 # (include it at the root, not inside a pushed namespace).
@@ -7,6 +7,9 @@ launch:
 - arg: {name: turbine, description: "the turbine's namespace, e.g. gamma_0_9"}
 - arg: {name: gamma}
 - arg: {name: method, default: "steady-state"}
+- arg: {name: monitor, default: "true", description: "true: a torque_monitor per turbine estimates gamma (alarms on /diagnostics)"}
+- arg: {name: compensate, default: "false", description: "true: the controller divides its torque reference by the monitor's gamma_hat (within max_torque_pu)"}
+- arg: {name: faults, default: "", description: "fault scenario YAML (torque, sensors, commands); empty: none"}
 - arg: {name: speedup, default: "0"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
 - arg: {name: record, default: "", description: "bag being recorded of the study (the nodes then wait for the recorder)"}
@@ -25,6 +28,9 @@ launch:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}
       - {name: method, value: "$(var method)"}
+      - {name: monitor, value: "$(var monitor)"}
+      - {name: compensate, value: "$(var compensate)"}
+      - {name: faults, value: "$(var faults)"}
       - {name: speedup, value: "$(var speedup)"}
       - {name: record, value: "$(var record)"}
       remap:
@@ -39,8 +45,27 @@ launch:
       - {name: use_sim_time, value: true}
       - {name: gamma, value: "$(var gamma)"}
       - {name: method, value: "$(var method)"}
+      - {name: monitor, value: "$(var monitor)"}
+      - {name: compensate, value: "$(var compensate)"}
+      - {name: faults, value: "$(var faults)"}
       - {name: speedup, value: "$(var speedup)"}
       - {name: record, value: "$(var record)"}
       remap:
       - {from: wind, to: /wind}
+      - {from: study_progress, to: /study_progress}
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::TorqueMonitor
+      name: torque_monitor
+      namespace: "$(var turbine)"
+      if: "$(var monitor)"
+      param:
+      - {from: "$(var params_file)"}
+      - {name: use_sim_time, value: true}
+      - {name: method, value: "$(var method)"}
+      - {name: monitor, value: "$(var monitor)"}
+      - {name: compensate, value: "$(var compensate)"}
+      - {name: faults, value: "$(var faults)"}
+      - {name: speedup, value: "$(var speedup)"}
+      - {name: record, value: "$(var record)"}
+      remap:
       - {from: study_progress, to: /study_progress}

@@ -10,6 +10,11 @@
 launch:
 - arg: {name: wind, default: "", description: "wind CSV; empty: the bundled La Haute Borne 2014 year"}
 - arg: {name: method, default: "steady-state", description: "steady-state | dynamic"}
+- arg: {name: monitor, default: "true", description: "true: a torque_monitor per turbine estimates gamma (alarms on /diagnostics)"}
+- arg: {name: compensate, default: "false", description: "true: the controller divides its torque reference by the monitor's gamma_hat (within max_torque_pu)"}
+- arg: {name: faults, default: "", description: "fault scenario YAML (torque, sensors, commands); empty: none"}
+- arg: {name: turbulence_intensity, default: "0", description: "Kaimal turbulence intensity at the control period (dynamic method); 0: the paper's held 10-min means"}
+- arg: {name: turbulence_seed, default: "1"}
 - arg: {name: report, default: "", description: "JSON report path; empty: none"}
 - arg: {name: speedup, default: "0", description: "0: lockstep (deterministic); N > 0: paced at N x real time"}
 - arg: {name: max_samples, default: "0", description: "replay only the first N rows (0: all)"}
@@ -28,9 +33,14 @@ launch:
     - {from: "$(var params_file)"}
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}
+    - {name: monitor, value: "$(var monitor)"}
+    - {name: compensate, value: "$(var compensate)"}
+    - {name: faults, value: "$(var faults)"}
     - {name: speedup, value: "$(var speedup)"}
     - {name: record, value: "$(var record)"}
     - {name: max_samples, value: "$(var max_samples)"}
+    - {name: turbulence_intensity, value: "$(var turbulence_intensity)"}
+    - {name: turbulence_seed, value: "$(var turbulence_seed)"}
 - node:
     pkg: turbine_nodes
     exec: energy_accountant
@@ -42,9 +52,14 @@ launch:
     - {name: turbines, value: ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"]}
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}
+    - {name: monitor, value: "$(var monitor)"}
+    - {name: compensate, value: "$(var compensate)"}
+    - {name: faults, value: "$(var faults)"}
     - {name: speedup, value: "$(var speedup)"}
     - {name: record, value: "$(var record)"}
     - {name: max_samples, value: "$(var max_samples)"}
+    - {name: turbulence_intensity, value: "$(var turbulence_intensity)"}
+    - {name: turbulence_seed, value: "$(var turbulence_seed)"}
     - {name: report, value: "$(var report)"}
 - node:
     pkg: turbine_nodes
@@ -69,48 +84,51 @@ launch:
     - {name: turbines, value: ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"]}
     - {name: wind_file, value: "$(var wind)"}
     - {name: method, value: "$(var method)"}
+    - {name: monitor, value: "$(var monitor)"}
+    - {name: compensate, value: "$(var compensate)"}
+    - {name: faults, value: "$(var faults)"}
     - {name: speedup, value: "$(var speedup)"}
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_1_0}, {name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_1_0}, {name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_1_0}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+        arg: [{name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_0_9}, {name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_0_9}, {name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_0_9}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+        arg: [{name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_0_8}, {name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_0_8}, {name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_0_8}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+        arg: [{name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_0_7}, {name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_0_7}, {name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
 - group:
     unless: "$(var composition)"
     children:
     - push-ros-namespace: {namespace: gamma_0_7}
     - include:
         file: "$(dirname)/gamma_turbine.launch.yaml"
-        arg: [{name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+        arg: [{name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]

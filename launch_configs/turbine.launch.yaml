@@ -7,6 +7,11 @@ launch:
 - arg: {name: gamma, default: "1.0", description: "torque deviation factor: m_M = gamma * m_M,ref"}
 - arg: {name: wind, default: "", description: "wind CSV; empty: the bundled La Haute Borne 2014 year"}
 - arg: {name: method, default: "steady-state", description: "steady-state | dynamic"}
+- arg: {name: monitor, default: "true", description: "true: a torque_monitor per turbine estimates gamma (alarms on /diagnostics)"}
+- arg: {name: compensate, default: "false", description: "true: the controller divides its torque reference by the monitor's gamma_hat (within max_torque_pu)"}
+- arg: {name: faults, default: "", description: "fault scenario YAML (torque, sensors, commands); empty: none"}
+- arg: {name: turbulence_intensity, default: "0", description: "Kaimal turbulence intensity at the control period (dynamic method); 0: the paper's held 10-min means"}
+- arg: {name: turbulence_seed, default: "1"}
 - arg: {name: report, default: "", description: "JSON report path; empty: none"}
 - arg: {name: speedup, default: "0", description: "0: lockstep (deterministic); N > 0: paced at N x real time"}
 - arg: {name: max_samples, default: "0", description: "replay only the first N rows (0: all)"}
@@ -28,9 +33,14 @@ launch:
         - {from: "$(var params_file)"}
         - {name: wind_file, value: "$(var wind)"}
         - {name: method, value: "$(var method)"}
+        - {name: monitor, value: "$(var monitor)"}
+        - {name: compensate, value: "$(var compensate)"}
+        - {name: faults, value: "$(var faults)"}
         - {name: speedup, value: "$(var speedup)"}
         - {name: record, value: "$(var record)"}
         - {name: max_samples, value: "$(var max_samples)"}
+        - {name: turbulence_intensity, value: "$(var turbulence_intensity)"}
+        - {name: turbulence_seed, value: "$(var turbulence_seed)"}
     - node:
         pkg: turbine_nodes
         exec: regime_controller
@@ -40,6 +50,9 @@ launch:
         - {from: "$(var params_file)"}
         - {name: use_sim_time, value: true}
         - {name: method, value: "$(var method)"}
+        - {name: monitor, value: "$(var monitor)"}
+        - {name: compensate, value: "$(var compensate)"}
+        - {name: faults, value: "$(var faults)"}
         - {name: speedup, value: "$(var speedup)"}
         - {name: record, value: "$(var record)"}
     - node:
@@ -52,6 +65,24 @@ launch:
         - {name: use_sim_time, value: true}
         - {name: gamma, value: "$(var gamma)"}
         - {name: method, value: "$(var method)"}
+        - {name: monitor, value: "$(var monitor)"}
+        - {name: compensate, value: "$(var compensate)"}
+        - {name: faults, value: "$(var faults)"}
+        - {name: speedup, value: "$(var speedup)"}
+        - {name: record, value: "$(var record)"}
+    - node:
+        pkg: turbine_nodes
+        exec: torque_monitor
+        name: torque_monitor
+        output: screen
+        if: "$(var monitor)"
+        param:
+        - {from: "$(var params_file)"}
+        - {name: use_sim_time, value: true}
+        - {name: method, value: "$(var method)"}
+        - {name: monitor, value: "$(var monitor)"}
+        - {name: compensate, value: "$(var compensate)"}
+        - {name: faults, value: "$(var faults)"}
         - {name: speedup, value: "$(var speedup)"}
         - {name: record, value: "$(var record)"}
     - node:
@@ -64,9 +95,14 @@ launch:
         - {name: use_sim_time, value: true}
         - {name: wind_file, value: "$(var wind)"}
         - {name: method, value: "$(var method)"}
+        - {name: monitor, value: "$(var monitor)"}
+        - {name: compensate, value: "$(var compensate)"}
+        - {name: faults, value: "$(var faults)"}
         - {name: speedup, value: "$(var speedup)"}
         - {name: record, value: "$(var record)"}
         - {name: max_samples, value: "$(var max_samples)"}
+        - {name: turbulence_intensity, value: "$(var turbulence_intensity)"}
+        - {name: turbulence_seed, value: "$(var turbulence_seed)"}
         - {name: report, value: "$(var report)"}
     - node:
         pkg: turbine_nodes
@@ -81,6 +117,9 @@ launch:
         - {name: storage_version, value: "$(var record_version)"}
         - {name: wind_file, value: "$(var wind)"}
         - {name: method, value: "$(var method)"}
+        - {name: monitor, value: "$(var monitor)"}
+        - {name: compensate, value: "$(var compensate)"}
+        - {name: faults, value: "$(var faults)"}
         - {name: speedup, value: "$(var speedup)"}
     - node:
         pkg: turbine_nodes

@@ -37,3 +37,5 @@
     fast_forward: true
     # Settling tolerance of the fast-forward: relative change of ω_M over one control period, and relative torque imbalance.
     fast_forward_tolerance: 1e-6
+    # The converter's current limit as a torque [1, relative to the rated generator torque]: a compensating controller (`compensate`) never asks for more than `max_torque_pu · m_M,nom`.
+    max_torque_pu: 1.1

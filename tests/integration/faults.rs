@@ -265,3 +265,74 @@ fn bad_scenarios_are_named_with_file_key_and_line() {
         stderr(&o)
     );
 }
+
+/// A scenario with every kind of cause on January 1st: a ramp of the scale, the thermal drift
+/// driven by the bundled ambient temperature, a noisy speed sensor, lost commands.
+fn mixed_scenario() -> (tempfile::TempDir, String) {
+    let ambient = turbine_tests::data_file("la_haute_borne_R80711_2014_ambient_c.csv");
+    scenario(&format!(
+        "seed: 7\ntorque:\n  - at: 2014-01-01T12:00:00Z\n    scale: 0.95\n    ramp_s: 3600\n  \
+         - temperature_coefficient_per_k: -0.001\n    ambient: {}\n    rise_at_rated_k: 60\n    \
+         time_constant_s: 3600\nsensors:\n  generator_speed: {{noise_std: 0.001}}\n\
+         commands:\n  loss_probability: 0.01\n",
+        ambient.display()
+    ))
+}
+
+#[test]
+fn faults_and_compensation_over_dds_equal_in_process_dynamic() {
+    let (_d, faults) = mixed_scenario();
+    let day = 144;
+    let r = crate::nodes::launch(
+        "turbine.launch.yaml",
+        91,
+        &[
+            format!("max_samples:={day}"),
+            "gamma:=0.9".into(),
+            "method:=dynamic".into(),
+            format!("faults:={faults}"),
+            "compensate:=true".into(),
+        ],
+        std::time::Duration::from_secs(400),
+    );
+    let ip = crate::nodes::in_process(
+        day,
+        &[
+            "--gamma",
+            "0.9",
+            "--method",
+            "dynamic",
+            "--faults",
+            &faults,
+            "--compensate",
+        ],
+    );
+    // Energies, γ̂, its error and every alarm time.
+    turbine_tests::assert_results_match(&r, &ip, 1e-9);
+    let m = &r["results"][0]["compensation"]["monitor"];
+    assert!(!m["alarms"].as_array().unwrap().is_empty(), "{m}");
+}
+
+#[test]
+fn faults_and_compensation_over_dds_equal_in_process_steady_state_paper_study() {
+    let (_d, faults) = mixed_scenario();
+    let month = crate::nodes::MONTH;
+    let r = crate::nodes::launch(
+        "paper_study.launch.yaml",
+        92,
+        &[
+            format!("max_samples:={month}"),
+            format!("faults:={faults}"),
+            "compensate:=true".into(),
+        ],
+        std::time::Duration::from_secs(300),
+    );
+    let ip = crate::nodes::in_process(month, &["--faults", &faults, "--compensate"]);
+    turbine_tests::assert_results_match(&r, &ip, 1e-9);
+    for res in r["results"].as_array().unwrap() {
+        assert!(
+            res["monitor"].is_object() && res["compensation"].is_object(),
+            "{res}"
+        );
+    }
+}

@@ -9,6 +9,7 @@ use turbine_core::model::regime::Regime;
 use turbine_core::model::signals::{PitchMode, TorqueCommand};
 use turbine_core::parameter_struct;
 use turbine_core::study::Method;
+use turbine_core::study::graph::{EnergyOut, StateOut, WindInput};
 use turbine_interfaces as msg;
 use turbine_ros::args::RosArgs;
 use turbine_ros::node::{NodeHost, RosNode, latched_qos};
@@ -35,6 +36,12 @@ pub mod topics {
     pub const CLOCK: &str = "/clock";
     /// The bag recorder's acknowledgements to a plant (recorder → plant flow control).
     pub const RECORD_ACK: &str = "record_ack";
+    /// The torque monitor's estimate after each generator state (monitor → controller, users).
+    pub const GAMMA_ESTIMATE: &str = "gamma_estimate";
+    /// The torque monitor's summary of each wind sample (monitor → accountant, controller).
+    pub const MONITOR_SAMPLE: &str = "monitor_sample";
+    /// ROS diagnostics (`diagnostic_msgs/msg/DiagnosticArray`), as `diagnostic_updater` uses.
+    pub const DIAGNOSTICS: &str = "/diagnostics";
 
     /// Topic `topic` of the turbine in namespace `ns` (`/gamma_0_9`, `sample_energy` →
     /// `/gamma_0_9/sample_energy`); an empty `ns` leaves `topic` as it is, so that a relative
@@ -66,6 +73,15 @@ parameter_struct! {
         /// recorder's last `record_ack` (at most 10 s without a word from it), because a
         /// writer that is gone cannot resend what the recorder is still missing.
         record: String = String::new(),
+        /// A torque monitor watches each turbine (`torque_monitor`): the controller answers a
+        /// state in the dynamic method once the monitor's estimate of it is in, and the
+        /// accountant books the monitor's per-sample summaries into the report.
+        monitor: bool = true,
+        /// The controller divides its torque reference by the monitor's γ̂ (within
+        /// `max_torque_pu`); needs `monitor`.
+        compensate: bool = false,
+        /// Fault scenario file (YAML; see the README's "Fault scenarios"); empty: none.
+        faults: String = String::new(),
     }
 }
 
@@ -84,7 +100,25 @@ impl StudyParams {
     /// Validates every field.
     pub fn validate(&self) -> Result<(), turbine_core::params::ParamError> {
         self.method()?;
+        if self.compensate && !self.monitor {
+            return Err(turbine_core::params::ParamError::invalid(
+                "compensate",
+                "needs the torque monitor's estimate (`monitor: true`)",
+                self.compensate,
+            ));
+        }
         turbine_core::params::require_non_negative("speedup", self.speedup)
+    }
+
+    /// The fault scenario (none when `faults` is empty), read and checked as far as a node
+    /// can without the wind data (every node that reads it checks the same file).
+    pub fn scenario(&self) -> anyhow::Result<turbine_core::faults::FaultScenario> {
+        if self.faults.is_empty() {
+            return Ok(turbine_core::faults::FaultScenario::default());
+        }
+        Ok(turbine_core::faults::FaultScenario::load(
+            std::path::Path::new(&self.faults),
+        )?)
     }
 
     /// Whether the run is paced.
@@ -127,6 +161,7 @@ pub fn command_msg(
     sequence: u64,
     step: u32,
     stamp: f64,
+    torque_scale: f64,
 ) -> msg::TorqueCommand {
     let (pitch_mode, hold_speed) = match cmd.pitch {
         PitchMode::Optimal => (msg::TorqueCommand::PITCH_OPTIMAL, 0.0),
@@ -141,7 +176,81 @@ pub fn command_msg(
         torque_ref: cmd.torque_ref,
         pitch_mode,
         hold_speed,
-        torque_scale: 1.0,
+        torque_scale,
+    }
+}
+
+/// A plant's state as a message, with what a user watching it sees (β, λ, c_P).
+pub fn state_msg(s: &StateOut, (pitch, lambda, cp): (f64, f64, f64)) -> msg::GeneratorState {
+    msg::GeneratorState {
+        header: msg::Header::at(s.time),
+        sequence: s.key.0,
+        step: s.key.1,
+        commanded: s.commanded,
+        period_sequence: s.period.0,
+        period_step: s.period.1,
+        generator_speed: s.generator_speed,
+        true_generator_speed: s.true_generator_speed,
+        measured_wind_speed: s.measured_wind_speed,
+        machine_torque: s.machine_torque,
+        torque_setpoint: s.torque_setpoint,
+        pitch,
+        tip_speed_ratio: lambda,
+        power_coefficient: cp,
+        power: s.power,
+        measured_power: s.measured_power,
+    }
+}
+
+/// A state message as the controller and the monitor see it (they need neither the pitch
+/// request nor the rotor's wind: those fields are left at their defaults).
+pub fn state_of(m: &msg::GeneratorState) -> StateOut {
+    StateOut {
+        key: (m.sequence, m.step),
+        time: m.header.stamp.as_secs_f64(),
+        commanded: m.commanded,
+        period: (m.period_sequence, m.period_step),
+        generator_speed: m.generator_speed,
+        true_generator_speed: m.true_generator_speed,
+        measured_wind_speed: m.measured_wind_speed,
+        rotor_wind_speed: m.measured_wind_speed,
+        machine_torque: m.machine_torque,
+        torque_setpoint: m.torque_setpoint,
+        pitch_mode: PitchMode::Optimal,
+        power: m.power,
+        measured_power: m.measured_power,
+    }
+}
+
+/// A sample's energy as a message.
+pub fn energy_msg(e: &EnergyOut, gamma: f64) -> msg::SampleEnergy {
+    msg::SampleEnergy {
+        header: msg::Header::at(e.end_time),
+        sequence: e.sequence,
+        regime: e
+            .regime
+            .map_or(msg::TorqueCommand::REGIME_UNKNOWN, regime_code),
+        valid: e.valid,
+        energy: e.energy_j,
+        duration: e.duration,
+        gamma,
+        control_steps: e.control_steps as u32,
+        fast_forwarded: e.fast_forwarded_s,
+        settled: e.settled,
+        torque_factor: e.torque_factor,
+    }
+}
+
+/// A wind sample message as the plant takes it.
+pub fn wind_input_of(m: &msg::WindSample) -> WindInput {
+    WindInput {
+        sequence: m.sequence,
+        time: m.header.stamp.as_secs_f64(),
+        duration: m.duration,
+        valid: m.valid,
+        true_speed: m.true_speed,
+        turbulence_intensity: m.turbulence_intensity,
+        turbulence_seed: m.turbulence_seed,
     }
 }
 
@@ -323,10 +432,31 @@ parameter_struct! {
         invalid_as_missing: bool = false,
         /// Replay only the first N rows (0: all), e.g. a month (4 464 rows) for a quick run.
         max_samples: i64 = 0,
+        /// Turbulence intensity σ/mean of a Kaimal (IEC 61400-1) wind the plants synthesise at
+        /// the control period around each 10-min mean (dynamic method); 0: the paper's held
+        /// means.
+        turbulence_intensity: f64 = 0.0,
+        /// Seed of the turbulence (the same wind for every plant and the in-process study).
+        turbulence_seed: i64 = 1,
     }
 }
 
 impl WindParams {
+    /// The turbulence settings, validated.
+    pub fn turbulence(&self) -> anyhow::Result<(f64, u64)> {
+        let ti = self.turbulence_intensity;
+        if !(0.0..=1.0).contains(&ti) {
+            anyhow::bail!("parameter `turbulence_intensity` must be between 0 and 1, got {ti}");
+        }
+        if self.turbulence_seed < 0 {
+            anyhow::bail!(
+                "parameter `turbulence_seed` must be >= 0, got {}",
+                self.turbulence_seed
+            );
+        }
+        Ok((ti, self.turbulence_seed as u64))
+    }
+
     /// Reads the series, cut to `max_samples`.
     pub fn read(&self) -> anyhow::Result<turbine_core::Series> {
         if self.max_samples < 0 {

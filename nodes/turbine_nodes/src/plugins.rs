@@ -61,6 +61,13 @@ pub const PLUGINS: &[Plugin] = &[
         run: body!(generator_plant),
     },
     Plugin {
+        name: "turbine_nodes::TorqueMonitor",
+        executable: "torque_monitor",
+        description: "estimates gamma from speed, torque reference and metered power; alarms on /diagnostics",
+        handles_signals: false,
+        run: body!(torque_monitor),
+    },
+    Plugin {
         name: "turbine_nodes::EnergyAccountant",
         executable: "energy_accountant",
         description: "books every turbine's energy, drives the flow control, writes the report",

@@ -529,6 +529,12 @@ impl RosNode {
         self.log(LogLevel::Info, message);
     }
 
+    /// Logs at WARN.
+    #[track_caller]
+    pub fn warn(&self, message: &str) {
+        self.log(LogLevel::Warn, message);
+    }
+
     /// Logs at ERROR.
     #[track_caller]
     pub fn error(&self, message: &str) {

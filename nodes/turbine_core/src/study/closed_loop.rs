@@ -375,10 +375,10 @@ pub fn run_extended_study(
         .map(|lane| lane.finish(turbine, series.len() as u64))
         .collect::<Result<Vec<_>, _>>()?;
     let compensated = ext.compensate.then(|| results.split_off(gammas.len()));
-    // Ideal control: the paper's γ = 1 turbine, no faults.
+    // Ideal control: the γ = 1 turbine, no faults, in the same wind.
     let reference = match results.iter().find(|r| r.run.operating_point.gamma == 1.0) {
         Some(r) if ext.scenario.is_static() => r.run.clone(),
-        _ => crate::study::run_gamma(turbine, series, 1.0, method)?,
+        _ => ideal_reference(turbine, series, method, ext)?,
     };
     Ok(ExtendedStudy {
         study: Study {
@@ -462,4 +462,25 @@ fn parallel_mut<J: Send>(items: &mut [J], f: impl Fn(&mut J) + Sync) {
         }
         work();
     });
+}
+
+/// Ideal control, the losses' reference: γ = 1, no faults, no compensation, in the same wind
+/// (the same turbulence) by the same method.
+pub fn ideal_reference(
+    turbine: &Turbine,
+    series: &Series,
+    method: Method,
+    ext: &Extensions,
+) -> Result<GammaRun, StudyError> {
+    if ext.turbulence_intensity == 0.0 {
+        return crate::study::run_gamma(turbine, series, 1.0, method);
+    }
+    let ideal = Extensions {
+        scenario: FaultScenario::default(),
+        monitor: None,
+        compensate: false,
+        turbulence_intensity: ext.turbulence_intensity,
+        turbulence_seed: ext.turbulence_seed,
+    };
+    Ok(run_extended(turbine, series, 1.0, method, &ideal)?.run)
 }

@@ -2,6 +2,7 @@
 //! publishes running totals and the flow-control progress; at the end writes the report (the
 //! `turbine study` JSON format) and prints Table II.
 
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use crate::{StudyParams, WindParams, energy_qos, outlive_recorder, recorder_acks, topics};
@@ -9,12 +10,17 @@ use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use futures::stream::select_all;
 use turbine_bag::recorded::record_of;
+use turbine_core::monitor::{Alarm, AlarmLevel, Estimate, MonitorParams};
 use turbine_core::parameter_struct;
 use turbine_core::study::Method;
-use turbine_core::study::books::{TurbineBooks, study_of_books};
-use turbine_core::study::report::{Execution, Report};
+use turbine_core::study::books::{MonitorBooks, SampleTruth, TurbineBooks, study_of_books};
+use turbine_core::study::closed_loop::{
+    Extensions, attach, ideal_reference, run_extended_study, wind_model_name,
+};
+use turbine_core::study::graph::SampleSummary;
+use turbine_core::study::report::{Execution, Report, ScenarioInfo};
 use turbine_core::{Turbine, TurbineParams};
-use turbine_interfaces::{EnergyReport, Header, SampleEnergy, StudyProgress};
+use turbine_interfaces::{EnergyReport, Header, MonitorSample, SampleEnergy, StudyProgress};
 use turbine_ros::node::{NodeHost, latched_qos};
 
 parameter_struct! {
@@ -37,23 +43,100 @@ parameter_struct! {
 struct Books {
     books: TurbineBooks,
     energy_pub: ros2_client::dds::Publisher<EnergyReport>,
+    /// The torque monitor's books (with `monitor`): its summaries against the plant's truth.
+    monitor: MonitorBooks,
+    /// Sample energies waiting for the monitor's summary of the same sample.
+    truths: VecDeque<SampleTruth>,
+    summaries: VecDeque<SampleSummary>,
+    monitored: u64,
+}
+
+impl Books {
+    /// Samples booked completely: the energy, and with a monitor its summary too.
+    fn done(&self, monitor: bool) -> u64 {
+        let energy = self.books.ledger().samples();
+        if monitor {
+            energy.min(self.monitored)
+        } else {
+            energy
+        }
+    }
+
+    /// Books the summaries whose sample energy is in (both come in sample order).
+    fn match_monitor(&mut self) -> Result<()> {
+        while let (Some(t), Some(s)) = (self.truths.front(), self.summaries.front()) {
+            if t.sequence != s.sequence {
+                bail!(
+                    "turbine {}: monitor sample {} arrived where {} was expected",
+                    self.books.name(),
+                    s.sequence,
+                    t.sequence
+                );
+            }
+            self.monitor.record(t, s);
+            self.monitored += 1;
+            self.truths.pop_front();
+            self.summaries.pop_front();
+        }
+        Ok(())
+    }
+}
+
+/// A monitor sample message as the books take it.
+fn summary_of(m: &MonitorSample) -> SampleSummary {
+    let level = |code: u8| match code {
+        0 => AlarmLevel::Ok,
+        1 => AlarmLevel::Warn,
+        2 => AlarmLevel::Error,
+        _ => AlarmLevel::Stale,
+    };
+    SampleSummary {
+        sequence: m.sequence,
+        estimate: Estimate {
+            gamma_hat: m.gamma_hat,
+            gamma_std: m.gamma_std,
+            statistic: 0.0,
+            level: level(m.alarm),
+            used: m.updates > 0,
+        },
+        updates: m.updates,
+        alarms: m
+            .alarm_times
+            .iter()
+            .zip(&m.alarm_levels)
+            .zip(&m.alarm_gamma_hats)
+            .map(|((&at, &l), &gamma_hat)| Alarm {
+                at,
+                level: level(l),
+                gamma_hat,
+            })
+            .collect(),
+    }
 }
 
 /// The node's body: starts the node on `host` with `args` and runs it to the end.
 pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()> {
     let started = Instant::now();
-    let (mut params, mut study, mut wind, mut settings) = (
+    let (mut params, mut study, mut wind, mut settings, mut monitor_params) = (
         TurbineParams::default(),
         StudyParams::default(),
         WindParams::default(),
         AccountantParams::default(),
+        MonitorParams::default(),
     );
     let mut node = host.start(
         "energy_accountant",
         args,
-        &mut [&mut params, &mut study, &mut wind, &mut settings],
+        &mut [
+            &mut params,
+            &mut study,
+            &mut wind,
+            &mut settings,
+            &mut monitor_params,
+        ],
     )?;
     study.validate()?;
+    monitor_params.validate()?;
     let method = study.method()?;
     if settings.energy_every < 1 {
         bail!(
@@ -70,6 +153,17 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let progress_every = settings.progress_every as u64;
     let turbine = Turbine::new(params)?;
     let series = wind.read()?;
+    let (turbulence_intensity, turbulence_seed) = wind.turbulence()?;
+    let scenario = study.scenario()?;
+    // The whole check (times inside the data): the plants cannot make it.
+    scenario.validate_for(&series, &turbine, &[])?;
+    let ext = Extensions {
+        scenario,
+        monitor: study.monitor.then(|| monitor_params.clone()),
+        compensate: study.compensate,
+        turbulence_intensity,
+        turbulence_seed,
+    };
     let total = series.len() as u64;
     let names: Vec<String> = if settings.turbines.is_empty() {
         vec![String::new()]
@@ -77,12 +171,19 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         settings.turbines.clone()
     };
     let mut subs = Vec::new();
+    let mut monitor_subs = Vec::new();
     let mut books = Vec::new();
     for ns in &names {
         subs.push(node.subscription::<SampleEnergy>(
             &topics::of_turbine(ns, topics::SAMPLE_ENERGY),
             &energy_qos(),
         )?);
+        if study.monitor {
+            monitor_subs.push(node.subscription::<MonitorSample>(
+                &topics::of_turbine(ns, topics::MONITOR_SAMPLE),
+                &energy_qos(),
+            )?);
+        }
         let name = if ns.is_empty() {
             node.identity().namespace.clone()
         } else {
@@ -94,6 +195,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 &topics::of_turbine(ns, topics::ENERGY),
                 &turbine_ros::node::data_qos(10),
             )?,
+            monitor: MonitorBooks::default(),
+            truths: VecDeque::new(),
+            summaries: VecDeque::new(),
+            monitored: 0,
         });
     }
     let progress_pub = node.publisher::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
@@ -121,25 +226,56 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         });
     };
 
-    let mut streams = select_all(
-        subs.iter()
-            .enumerate()
-            .map(|(i, s)| s.async_stream().map(move |m| (i, m)).boxed()),
-    );
+    /// What arrives: a sample's energy or the monitor's summary of it, of turbine `i`.
+    enum Arrival {
+        Energy(SampleEnergy),
+        Monitor(MonitorSample),
+    }
+    let energy_streams = subs.iter().enumerate().map(|(i, s)| {
+        s.async_stream()
+            .map(move |m| (i, m.map(|(m, _)| Arrival::Energy(m))))
+            .boxed()
+    });
+    let monitor_streams = monitor_subs.iter().enumerate().map(|(i, s)| {
+        s.async_stream()
+            .map(move |m| (i, m.map(|(m, _)| Arrival::Monitor(m))))
+            .boxed()
+    });
+    let mut streams = select_all(energy_streams.chain(monitor_streams));
     let mut done = 0u64;
+    let mut header = Header::default();
     while done < total {
         let (i, m) = streams.next().await.context("energy streams ended")?;
-        let (se, _) =
-            m.map_err(|e| anyhow!("sample energy of {}: {e:?}", books[i].books.name()))?;
+        let m = m.map_err(|e| {
+            anyhow!(
+                "sample energy or monitor sample of {}: {e:?}",
+                books[i].books.name()
+            )
+        })?;
         let b = &mut books[i];
-        b.books.record(&record_of(&se))?;
-        let n = b.books.ledger().samples();
-        if n % settings.energy_every as u64 == 0 || n == total {
-            publish_energy(b, se.header.stamp.as_secs_f64());
+        match m {
+            Arrival::Energy(se) => {
+                b.books.record(&record_of(&se))?;
+                if study.monitor {
+                    b.truths.push_back(SampleTruth {
+                        sequence: se.sequence,
+                        end_time: se.header.stamp.as_secs_f64(),
+                        valid: se.valid,
+                        torque_factor: se.torque_factor,
+                    });
+                }
+                let n = b.books.ledger().samples();
+                if n % settings.energy_every as u64 == 0 || n == total {
+                    publish_energy(b, se.header.stamp.as_secs_f64());
+                }
+                header = se.header;
+            }
+            Arrival::Monitor(ms) => b.summaries.push_back(summary_of(&ms)),
         }
+        b.match_monitor()?;
         let now_done = books
             .iter()
-            .map(|b| b.books.ledger().samples())
+            .map(|b| b.done(study.monitor))
             .min()
             .unwrap_or(0);
         if now_done > done {
@@ -148,7 +284,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             if crossed || done == total {
                 progress_pub
                     .publish(StudyProgress {
-                        header: se.header.clone(),
+                        header: header.clone(),
                         samples_done: done,
                         samples_total: total,
                         complete: false,
@@ -160,8 +296,56 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
 
     // Every sample of every turbine is booked once: the report.
     let all: Vec<TurbineBooks> = books.iter().map(|b| b.books.clone()).collect();
-    let (run, source) = study_of_books(&turbine, &series, method, &all)?;
-    let mut report = Report::new(&turbine, &series, &run);
+    let (mut run, mut source) = study_of_books(&turbine, &series, method, &all)?;
+    if !ext.scenario.is_static() || ext.turbulence_intensity > 0.0 {
+        // The losses are against ideal control: γ = 1 without faults, in the same wind.
+        run.reference = ideal_reference(&turbine, &series, method, &ext)?;
+        source = turbine_core::study::books::ReferenceSource::InProcess;
+    }
+    let monitors: Vec<_> = books
+        .iter()
+        .map(|b| study.monitor.then(|| b.monitor.result()))
+        .collect();
+    let mut report = if ext.compensate {
+        // The graph's turbines compensated; what they would have delivered without it comes
+        // from the same objects in-process.
+        let gammas: Vec<f64> = run.runs.iter().map(|r| r.operating_point.gamma).collect();
+        let plain = Extensions {
+            compensate: false,
+            ..ext.clone()
+        };
+        let uncompensated = run_extended_study(&turbine, &series, &gammas, method, &plain)?;
+        let mut report = Report::new(&turbine, &series, &uncompensated.study);
+        let compensated = run
+            .runs
+            .iter()
+            .cloned()
+            .zip(monitors.iter().cloned())
+            .collect();
+        attach(
+            &mut report,
+            &turbine,
+            &uncompensated.study,
+            &uncompensated.monitors,
+            Some(compensated),
+        );
+        source = turbine_core::study::books::ReferenceSource::InProcess;
+        report
+    } else {
+        let mut report = Report::new(&turbine, &series, &run);
+        attach(&mut report, &turbine, &run, &monitors, None);
+        report
+    };
+    if study.monitor || !study.faults.is_empty() || ext.turbulence_intensity > 0.0 {
+        report.scenario = Some(ScenarioInfo {
+            faults: (!study.faults.is_empty()).then(|| study.faults.clone()),
+            seed: ext.scenario.seed,
+            compensate: ext.compensate,
+            wind_model: wind_model_name(ext.turbulence_intensity).to_string(),
+            turbulence_intensity: ext.turbulence_intensity,
+            turbulence_seed: ext.turbulence_seed,
+        });
+    }
     report.execution = Some(Execution {
         transport: "dds".into(),
         mode: if study.paced() { "paced" } else { "lockstep" }.into(),

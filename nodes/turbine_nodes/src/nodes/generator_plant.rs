@@ -1,24 +1,28 @@
-//! `generator_plant`: the drive train with the torque deviation factor γ (`m_M = γ m_M,ref`).
-//! γ exists only here. It publishes its state every control step (the controller's speed
-//! measurement) and, once per wind sample, the energy it delivered.
+//! `generator_plant`: the drive train with the torque deviation factor γ (`m_M = γ m_M,ref`)
+//! and the fault scenario's causes of non-ideal torque (torque scale, offset and thermal drift,
+//! sensor and power-meter errors, a lossy or delayed command channel), the turbulent wind at the
+//! rotor. γ exists only here. It publishes its state every control step (what the sensors
+//! measure, and the metered electrical power) and, once per wind sample, the energy it
+//! delivered. The logic is [`turbine_core::study::graph::PlantCore`], the same object the
+//! in-process study runs.
 
 use std::collections::VecDeque;
 use std::time::Duration;
 
 use crate::{
-    RECORDER_SILENCE, RecorderAcks, StudyParams, command_of, energy_qos, outlive_recorder,
-    recorder_acks, regime_code, step_qos, topics, wind_qos,
+    RECORDER_SILENCE, RecorderAcks, StudyParams, command_of, energy_msg, energy_qos,
+    outlive_recorder, recorder_acks, state_msg, step_qos, topics, wind_input_of, wind_qos,
 };
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
-use turbine_core::model::plant::{GammaPlant, PlantParams, PlantState};
-use turbine_core::model::regime::Regime;
+use turbine_core::model::plant::PlantParams;
 use turbine_core::model::signals::{PitchMode, TorqueCommand};
 use turbine_core::parameter_struct;
-use turbine_core::study::{LoopSettings, Method, SampleRun};
+use turbine_core::study::Method;
+use turbine_core::study::graph::{PlantCore, PlantStep, StateOut, WindInput};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{
-    self as msg, GeneratorState, Header, RecorderProgress, SampleEnergy, StudyProgress, WindSample,
+    self as msg, GeneratorState, RecorderProgress, SampleEnergy, StudyProgress, WindSample,
 };
 use turbine_ros::node::{NodeHost, RosNode, latched_qos};
 
@@ -104,95 +108,35 @@ struct Outputs {
     published: std::cell::RefCell<VecDeque<(u64, u32)>>,
     state: ros2_client::dds::Publisher<GeneratorState>,
     energy: ros2_client::dds::Publisher<SampleEnergy>,
-    plant: GammaPlant,
+    gamma: f64,
 }
 
 impl Outputs {
-    fn state(
-        &self,
-        seq: u64,
-        step: u32,
-        t: f64,
-        s: &PlantState,
-        wind: f64,
-        cmd: Option<&TorqueCommand>,
-    ) -> Result<()> {
-        let turbine = self.plant.turbine();
-        let beta = match cmd {
-            Some(c) => self.plant.pitch_angle(s, c, wind),
-            None => turbine.mpp().beta_opt_deg,
-        };
-        let m_m = cmd.map_or(0.0, |c| self.plant.machine_torque(c.torque_ref));
-        let lambda = turbine.tip_speed_ratio(s.generator_speed / turbine.params().gear_ratio, wind);
-        self.published.borrow_mut().push_back((seq, step));
+    fn state(&self, core: &PlantCore, s: &StateOut) -> Result<()> {
+        self.published.borrow_mut().push_back(s.key);
         self.state
-            .publish(GeneratorState {
-                header: Header::at(t),
-                sequence: seq,
-                step,
-                generator_speed: s.generator_speed,
-                machine_torque: m_m,
-                pitch: beta,
-                tip_speed_ratio: lambda,
-                power_coefficient: turbine.cp(lambda, beta),
-                power: -s.generator_speed * m_m,
-                ..Default::default()
-            })
-            .map_err(|e| anyhow!("publishing generator state {seq}/{step}: {e:?}"))
+            .publish(state_msg(s, core.display(s)))
+            .map_err(|e| anyhow!("publishing generator state {}/{}: {e:?}", s.key.0, s.key.1))
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn energy(
-        &self,
-        w: &WindSample,
-        regime: Option<Regime>,
-        energy_j: f64,
-        steps: u64,
-        skipped: f64,
-        settled: bool,
-    ) -> Result<()> {
-        self.energy
-            .publish(SampleEnergy {
-                header: Header::at(w.header.stamp.as_secs_f64() + w.duration),
-                sequence: w.sequence,
-                regime: regime.map_or(msg::TorqueCommand::REGIME_UNKNOWN, regime_code),
-                valid: w.valid,
-                energy: energy_j,
-                duration: w.duration,
-                gamma: self.plant.gamma(),
-                control_steps: steps as u32,
-                fast_forwarded: skipped,
-                settled,
-                ..Default::default()
-            })
-            .map_err(|e| anyhow!("publishing sample energy {}: {e:?}", w.sequence))
+    /// Publishes what a step of the plant gives; true when a sample ended.
+    fn step(&self, core: &PlantCore, step: &PlantStep) -> Result<bool> {
+        match step {
+            PlantStep::State(s) => {
+                self.state(core, s)?;
+                Ok(false)
+            }
+            PlantStep::Energy(settled, e) => {
+                if let Some(s) = settled {
+                    self.state(core, s)?;
+                }
+                self.energy
+                    .publish(energy_msg(e, self.gamma))
+                    .map_err(|err| anyhow!("publishing sample energy {}: {err:?}", e.sequence))?;
+                Ok(true)
+            }
+        }
     }
-
-    /// The energy of a dynamic sample that has ended (by time, or because the next one came).
-    fn finish(&self, a: &Active) -> Result<()> {
-        let r = &a.run;
-        self.energy(
-            &a.wind,
-            a.regime,
-            r.energy_j(),
-            r.steps(),
-            r.skipped_s(),
-            r.settled(),
-        )
-    }
-
-    /// The (empty) energy of a missing sample.
-    fn missing(&self, w: &WindSample) -> Result<()> {
-        self.energy(w, None, 0.0, 0, 0.0, true)
-    }
-}
-
-/// A sample being integrated by the dynamic loop.
-struct Active {
-    wind: WindSample,
-    run: SampleRun,
-    step: u32,
-    regime: Option<Regime>,
 }
 
 /// The node's body: starts the node on `host` with `args` and runs it to the end.
@@ -219,16 +163,19 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let turbine = Turbine::new(params)?;
     let op = plant_params.validate(&turbine)?;
     let gamma = plant_params.gamma;
-    let mut settings = LoopSettings::of(&turbine);
+    let scenario = study.scenario()?;
+    // What can be checked without the wind data (the accountant checks the times).
+    scenario.validate(f64::MIN, f64::MAX, &turbine, &[gamma])?;
+    let mut core = PlantCore::new(&turbine, gamma, method, &scenario)?;
     if study.paced() {
         // Paced, simulated time follows the wall clock: nothing to skip.
-        settings.fast_forward = false;
+        core = core.without_fast_forward();
     }
     let out = Outputs {
         published: std::cell::RefCell::new(VecDeque::new()),
         state: node.publisher::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?,
         energy: node.publisher::<SampleEnergy>(topics::SAMPLE_ENERGY, &energy_qos())?,
-        plant: GammaPlant::new(turbine.clone(), gamma),
+        gamma,
     };
     let wind_sub = node.subscription::<WindSample>(topics::WIND, &wind_qos())?;
     let cmd_sub = node.subscription::<msg::TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
@@ -248,10 +195,15 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         ));
     }
     node.info(&format!(
-        "plant ready: gamma = {gamma}, lambda* = {:.4}, c*_P = {:.5}, method {}",
+        "plant ready: gamma = {gamma}, lambda* = {:.4}, c*_P = {:.5}, method {}{}",
         op.lambda_star,
         op.cp_star,
-        method.as_str()
+        method.as_str(),
+        if study.faults.is_empty() {
+            String::new()
+        } else {
+            format!(", faults from {}", study.faults)
+        }
     ));
     let (mut winds, mut cmds, mut progress) = (
         Box::pin(wind_sub.async_stream()),
@@ -260,12 +212,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     );
 
     let mut expected_wind = 0u64;
-    let mut queue: VecDeque<WindSample> = VecDeque::new();
-    // Steady-state: samples waiting for their command (and missing ones waiting their turn).
-    let mut pending: VecDeque<(WindSample, PlantState)> = VecDeque::new();
-    // Dynamic: the carried state and the sample under way.
-    let mut carried: Option<PlantState> = None;
-    let mut active: Option<Active> = None;
+    // Dynamic: samples waiting for the one under way to end.
+    let mut queue: VecDeque<WindInput> = VecDeque::new();
     // Paced dynamic: the latest command (zero-order hold) and the step timer.
     let mut latest_cmd: Option<TorqueCommand> = None;
     let period = if study.paced() {
@@ -280,35 +228,14 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let paced_dynamic = study.paced() && method == Method::Dynamic;
 
-    // Starts the next queued sample of the dynamic loop (publishing missing ones on the way).
-    let start_next = |queue: &mut VecDeque<WindSample>,
-                      carried: &mut Option<PlantState>|
-     -> Result<Option<Active>> {
-        while let Some(w) = queue.pop_front() {
-            if !w.valid {
-                *carried = None;
-                out.missing(&w)?;
-                continue;
-            }
-            let st = carried
-                .get_or_insert_with(|| out.plant.initial_state(w.true_speed, op.lambda_star));
-            out.state(
-                w.sequence,
-                0,
-                w.header.stamp.as_secs_f64(),
-                st,
-                w.true_speed,
-                None,
-            )?;
-            let run = SampleRun::new(w.true_speed, w.duration, settings);
-            return Ok(Some(Active {
-                wind: w,
-                run,
-                step: 0,
-                regime: None,
-            }));
+    // Starts queued samples until one is under way (missing ones end at once).
+    let start_next = |core: &mut PlantCore, queue: &mut VecDeque<WindInput>| -> Result<()> {
+        while !core.busy() {
+            let Some(w) = queue.pop_front() else { break };
+            let step = core.start(&w)?;
+            out.step(core, &step)?;
         }
-        Ok(None)
+        Ok(())
     };
 
     loop {
@@ -320,30 +247,22 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 }
                 expected_wind += 1;
                 gate.admit(&out.published, &node).await?;
+                let w = wind_input_of(&w);
                 match method {
+                    // Samples are answered in order; the plant keeps those waiting.
                     Method::SteadyState => {
-                        // The equilibrium of this wind; the controller answers with its torque.
-                        let st = out.plant.initial_state(w.true_speed, op.lambda_star);
-                        if w.valid {
-                            out.state(w.sequence, 0, w.header.stamp.as_secs_f64(), &st, w.true_speed, None)?;
-                        }
-                        pending.push_back((w, st));
-                        flush_missing(&mut pending, &out)?;
+                        let step = core.start(&w)?;
+                        out.step(&core, &step)?;
                     }
                     Method::Dynamic => {
-                        if paced_dynamic {
+                        if paced_dynamic && core.busy() {
                             // A new sample ends the one under way, if it has not ended by time.
-                            if let Some(a) = active.take() {
-                                out.finish(&a)?;
-                            }
-                            queue.push_back(w);
-                            active = start_next(&mut queue, &mut carried)?;
-                        } else {
-                            queue.push_back(w);
-                            if active.is_none() {
-                                active = start_next(&mut queue, &mut carried)?;
+                            if let Some(e) = core.cut_short() {
+                                out.step(&core, &PlantStep::Energy(None, e))?;
                             }
                         }
+                        queue.push_back(w);
+                        start_next(&mut core, &mut queue)?;
                     }
                 }
             }
@@ -351,58 +270,25 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 let (c, _) = c.context("command stream ended")?.map_err(|e| anyhow!("torque command: {e:?}"))?;
                 gate.admit(&out.published, &node).await?;
                 let cmd = command_of(&c).ok_or_else(|| anyhow!("torque command {}/{} has unknown regime {} or pitch mode {}", c.sequence, c.step, c.regime, c.pitch_mode))?;
-                match method {
-                    Method::SteadyState => {
-                        let Some((w, st)) = pending.pop_front() else {
-                            bail!("torque command for sample {} with no sample waiting", c.sequence);
-                        };
-                        if c.sequence != w.sequence || c.step != 0 {
-                            bail!("torque command {}/{} arrived where {}/0 was expected", c.sequence, c.step, w.sequence);
-                        }
-                        let e = out.plant.steady_energy(&st, &cmd, w.duration);
-                        out.energy(&w, Some(cmd.regime), e, 0, 0.0, true)?;
-                        flush_missing(&mut pending, &out)?;
-                    }
-                    Method::Dynamic if paced_dynamic => latest_cmd = Some(cmd),
-                    Method::Dynamic => {
-                        let Some(a) = active.as_mut() else {
-                            bail!("torque command {}/{} with no sample under way", c.sequence, c.step);
-                        };
-                        if c.sequence != a.wind.sequence || c.step != a.step {
-                            bail!("torque command {}/{} arrived where {}/{} was expected", c.sequence, c.step, a.wind.sequence, a.step);
-                        }
-                        let st = carried.as_mut().context("no plant state")?;
-                        a.run.apply(&out.plant, st, &cmd);
-                        a.step += 1;
-                        a.regime = Some(cmd.regime);
-                        if a.run.finished() {
-                            out.finish(a)?;
-                            active = start_next(&mut queue, &mut carried)?;
-                        } else {
-                            let t = a.wind.header.stamp.as_secs_f64() + a.run.elapsed();
-                            out.state(a.wind.sequence, a.step, t, st, a.wind.true_speed, Some(&cmd))?;
-                        }
-                    }
+                if paced_dynamic {
+                    latest_cmd = Some(cmd);
+                    continue;
+                }
+                let step = core.command((c.sequence, c.step), &cmd, c.torque_scale)?;
+                if out.step(&core, &step)? && method == Method::Dynamic {
+                    start_next(&mut core, &mut queue)?;
                 }
             }
             _ = timer.tick(), if paced_dynamic => {
                 gate.admit(&out.published, &node).await?;
-                if let (Some(a), Some(st)) = (active.as_mut(), carried.as_mut()) {
-                    // Real communication delay: the last command received is applied.
-                    let cmd = latest_cmd.unwrap_or(TorqueCommand {
-                        regime: turbine.regime(a.wind.measured_speed),
-                        torque_ref: 0.0,
-                        pitch: PitchMode::Optimal,
-                    });
-                    a.run.apply(&out.plant, st, &cmd);
-                    a.step += 1;
-                    a.regime = Some(cmd.regime);
-                    let t = a.wind.header.stamp.as_secs_f64() + a.run.elapsed();
-                    out.state(a.wind.sequence, a.step, t, st, a.wind.true_speed, Some(&cmd))?;
-                    if a.run.finished() {
-                        out.finish(a)?;
-                        active = None;
-                    }
+                // Real communication delay: the last command received is applied.
+                let cmd = latest_cmd.unwrap_or(TorqueCommand {
+                    regime: turbine_core::model::regime::Regime::I,
+                    torque_ref: 0.0,
+                    pitch: PitchMode::Optimal,
+                });
+                if let Some(step) = core.tick(&cmd)? {
+                    out.step(&core, &step)?;
                 }
             }
             p = progress.next() => {
@@ -419,15 +305,4 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             }
         }
     }
-}
-
-/// Publishes the missing samples at the front of the steady-state queue (they need no command),
-/// keeping the energy messages in sample order.
-fn flush_missing(pending: &mut VecDeque<(WindSample, PlantState)>, out: &Outputs) -> Result<()> {
-    while pending.front().is_some_and(|(w, _)| !w.valid) {
-        if let Some((w, _)) = pending.pop_front() {
-            out.missing(&w)?;
-        }
-    }
-    Ok(())
 }

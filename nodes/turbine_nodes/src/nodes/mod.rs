@@ -8,4 +8,5 @@ pub mod energy_accountant;
 pub mod foxglove_bridge;
 pub mod generator_plant;
 pub mod regime_controller;
+pub mod torque_monitor;
 pub mod wind_replay;

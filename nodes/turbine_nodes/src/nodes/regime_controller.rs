@@ -1,17 +1,28 @@
-//! `regime_controller`: the MPPT / regime controller. It sees only measurements — the measured
-//! wind speed and the generator speed — and publishes the torque reference for each control step.
+//! `regime_controller`: the MPPT / regime controller. It sees only measurements — the
+//! anemometer's wind and the generator speed of each `generator_state` — and publishes the torque
+//! reference for each control step. With `compensate` it divides it by the torque monitor's γ̂,
+//! within the converter's limit `max_torque_pu` (it still never knows γ).
+//!
+//! With a monitor in the dynamic method it answers a state once the monitor's `gamma_estimate`
+//! of that state is in (the monitor is in the loop: it can never fall behind, and a compensating
+//! answer is the same as in-process); compensating in the steady-state method, it answers
+//! sample `n` once the monitor's `monitor_sample` of sample `n − 1` is in.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 use crate::{
-    StudyParams, command_msg, outlive_recorder, recorder_acks, step_qos, topics, wind_qos,
+    StudyParams, command_msg, energy_qos, outlive_recorder, recorder_acks, state_of, step_qos,
+    topics, wind_qos,
 };
-use anyhow::{Context as _, Result};
+use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
-use turbine_core::control::RegimeController;
-use turbine_core::model::signals::Measurement;
+use futures::stream::BoxStream;
+use turbine_core::study::Method;
+use turbine_core::study::graph::ControllerCore;
 use turbine_core::{Turbine, TurbineParams};
-use turbine_interfaces::{GeneratorState, StudyProgress, TorqueCommand, WindSample};
+use turbine_interfaces::{
+    GammaEstimate, GeneratorState, MonitorSample, StudyProgress, TorqueCommand, WindSample,
+};
 use turbine_ros::node::{NodeHost, latched_qos};
 
 /// The node's body: starts the node on `host` with `args` and runs it to the end.
@@ -19,78 +30,102 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let (mut params, mut study) = (TurbineParams::default(), StudyParams::default());
     let mut node = host.start("regime_controller", args, &mut [&mut params, &mut study])?;
     study.validate()?;
+    let method = study.method()?;
     let turbine = Turbine::new(params)?;
-    let controller = RegimeController::new(&turbine);
+    let core = ControllerCore::new(&turbine, study.compensate);
     let wind_sub = node.subscription::<WindSample>(topics::WIND, &wind_qos())?;
     let state_sub = node.subscription::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let cmd_pub = node.publisher::<TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
+    let per_state = study.monitor && method == Method::Dynamic;
+    let per_sample = study.compensate && method == Method::SteadyState;
+    let estimate_sub = per_state
+        .then(|| node.subscription::<GammaEstimate>(topics::GAMMA_ESTIMATE, &step_qos()))
+        .transpose()?;
+    let sample_sub = per_sample
+        .then(|| node.subscription::<MonitorSample>(topics::MONITOR_SAMPLE, &energy_qos()))
+        .transpose()?;
     let mut recorder = (!study.record.is_empty())
         .then(|| recorder_acks(&mut node))
         .transpose()?;
     node.info(&format!(
-        "controller ready: k* = {:.1} N m s², m_nom = {:.0} N m, regime III {}",
+        "controller ready: k* = {:.1} N m s², m_nom = {:.0} N m, regime III {}{}",
         turbine.k_opt(),
         turbine.rated_generator_torque(),
-        turbine.regime3_law().as_str()
+        turbine.regime3_law().as_str(),
+        if core.compensates() {
+            format!(
+                ", compensating within {} m_nom",
+                turbine.params().max_torque_pu
+            )
+        } else {
+            String::new()
+        }
     ));
 
-    // Measured wind per sample; states that came before their wind sample wait for it.
-    let mut wind: BTreeMap<u64, f64> = BTreeMap::new();
-    let mut expected_wind = 0u64;
-    let mut waiting: Vec<GeneratorState> = Vec::new();
-    let (mut winds, mut states, mut progress) = (
-        Box::pin(wind_sub.async_stream()),
-        Box::pin(state_sub.async_stream()),
-        Box::pin(progress_sub.async_stream()),
-    );
-    let answer = |s: &GeneratorState, v: f64| -> Result<()> {
-        let cmd = controller.command(&Measurement {
-            wind_speed: v,
-            generator_speed: s.generator_speed,
-        });
-        cmd_pub
-            .publish(command_msg(
-                &cmd,
-                s.sequence,
-                s.step,
-                s.header.stamp.as_secs_f64(),
-            ))
-            .map_err(|e| anyhow::anyhow!("publishing torque command {}: {e:?}", s.sequence))
+    let mut winds = Box::pin(wind_sub.async_stream());
+    let mut states = Box::pin(state_sub.async_stream());
+    let mut progress = Box::pin(progress_sub.async_stream());
+    let mut estimates: BoxStream<'_, Result<GammaEstimate>> = match &estimate_sub {
+        Some(s) => s
+            .async_stream()
+            .map(|m| {
+                m.map(|(m, _)| m)
+                    .map_err(|e| anyhow!("gamma estimate: {e:?}"))
+            })
+            .boxed(),
+        None => futures::stream::pending().boxed(),
     };
+    let mut samples: BoxStream<'_, Result<MonitorSample>> = match &sample_sub {
+        Some(s) => s
+            .async_stream()
+            .map(|m| {
+                m.map(|(m, _)| m)
+                    .map_err(|e| anyhow!("monitor sample: {e:?}"))
+            })
+            .boxed(),
+        None => futures::stream::pending().boxed(),
+    };
+    let mut expected_wind = 0u64;
+    let mut waiting: VecDeque<GeneratorState> = VecDeque::new();
+    // γ̂ by the state it follows (dynamic), or after each sample (steady-state).
+    let mut by_state: BTreeMap<(u64, u32), f64> = BTreeMap::new();
+    let mut by_sample: BTreeMap<u64, f64> = BTreeMap::new();
+    let mut last_state: Option<(u64, u32)> = None;
     loop {
         tokio::select! {
             m = winds.next() => {
-                let (m, _) = m.context("wind stream ended")?.map_err(|e| anyhow::anyhow!("wind: {e:?}"))?;
+                // Only checked: the controller reads the wind from the plant's anemometer.
+                let (m, _) = m.context("wind stream ended")?.map_err(|e| anyhow!("wind: {e:?}"))?;
                 if m.sequence != expected_wind {
-                    anyhow::bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated", m.sequence, expected_wind);
+                    bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated", m.sequence, expected_wind);
                 }
                 expected_wind += 1;
-                if m.valid {
-                    wind.insert(m.sequence, m.measured_speed);
-                    let (ready, rest): (Vec<_>, Vec<_>) =
-                        waiting.drain(..).partition(|s| s.sequence == m.sequence);
-                    waiting = rest;
-                    for s in ready {
-                        answer(&s, m.measured_speed)?;
-                    }
-                }
             }
             s = states.next() => {
-                let (s, _) = s.context("state stream ended")?.map_err(|e| anyhow::anyhow!("generator state: {e:?}"))?;
-                // Samples before this one are done (the plant works through them in order).
-                while let Some((&k, _)) = wind.first_key_value() {
-                    if k >= s.sequence { break; }
-                    wind.remove(&k);
+                let (s, _) = s.context("state stream ended")?.map_err(|e| anyhow!("generator state: {e:?}"))?;
+                // The steady-state method's settled states need no answer.
+                if method == Method::SteadyState && s.commanded {
+                    continue;
                 }
-                match wind.get(&s.sequence) {
-                    Some(&v) => answer(&s, v)?,
-                    None => waiting.push(s),
+                let key = (s.sequence, s.step);
+                if let Some(k) = last_state.filter(|k| key <= *k) {
+                    bail!("generator state {}/{} arrived after {}/{}: a state was repeated", key.0, key.1, k.0, k.1);
                 }
+                last_state = Some(key);
+                waiting.push_back(s);
+            }
+            e = estimates.next() => {
+                let e = e.context("gamma estimates ended")??;
+                by_state.insert((e.sequence, e.step), e.gamma_hat);
+            }
+            m = samples.next() => {
+                let m = m.context("monitor samples ended")??;
+                by_sample.insert(m.sequence, m.gamma_hat);
             }
             p = progress.next() => {
-                let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow::anyhow!("progress: {e:?}"))?;
+                let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow!("progress: {e:?}"))?;
                 if p.complete {
                     node.info("study complete");
                     if let Some(acks) = recorder.as_mut() {
@@ -99,6 +134,37 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     return Ok(());
                 }
             }
+        }
+        // Answer every state whose estimate is in, in order.
+        while let Some(s) = waiting.front() {
+            let key = (s.sequence, s.step);
+            let gamma_hat = if per_state {
+                match by_state.remove(&key) {
+                    Some(g) => g,
+                    None => break,
+                }
+            } else if per_sample && s.sequence > 0 {
+                // The estimate after every sample before this one (a missing sample too has
+                // its summary).
+                while by_sample
+                    .first_key_value()
+                    .is_some_and(|(&n, _)| n + 1 < s.sequence)
+                {
+                    by_sample.pop_first();
+                }
+                match by_sample.get(&(s.sequence - 1)) {
+                    Some(&g) => g,
+                    None => break,
+                }
+            } else {
+                1.0
+            };
+            let state = state_of(s);
+            let (cmd, scale) = core.answer(&state, gamma_hat);
+            cmd_pub
+                .publish(command_msg(&cmd, key.0, key.1, state.time, scale))
+                .map_err(|e| anyhow!("publishing torque command {}/{}: {e:?}", key.0, key.1))?;
+            waiting.pop_front();
         }
     }
 }

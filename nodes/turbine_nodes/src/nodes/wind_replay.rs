@@ -45,6 +45,12 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         );
     }
     let series = wind.read()?;
+    let (turbulence_intensity, turbulence_seed) = wind.turbulence()?;
+    if turbulence_intensity > 0.0 && study.method()? != turbine_core::study::Method::Dynamic {
+        anyhow::bail!(
+            "parameter `turbulence_intensity` needs the dynamic method (`method: dynamic`): the steady-state method has no control period"
+        );
+    }
     let window = settings.window as u64;
     let wind_pub = node.publisher::<WindSample>(topics::WIND, &wind_qos())?;
     // /clock like the wind (RELIABLE, TRANSIENT_LOCAL): a recorder that joins a moment late
@@ -80,7 +86,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             measured_speed: s.value.unwrap_or(0.0),
             true_speed: s.value.unwrap_or(0.0),
             duration: series.step_s,
-            ..Default::default()
+            turbulence_intensity,
+            turbulence_seed,
         }
     };
     let publish = |i: u64| -> Result<()> {
