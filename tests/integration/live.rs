@@ -478,7 +478,8 @@ fn live_tools_read_a_foreign_cyclone_publisher() {
 }
 
 /// `--progress=always` without a terminal: plain progress lines on stderr from the
-/// accountant's `/study_progress` (paper study: 10 participants, the launcher the 11th);
+/// accountant's `/study_progress` (paper study: 6 participants with its containers, the launcher
+/// the 7th);
 /// `--quiet` turns them off and keeps the launcher out of the domain.
 #[test]
 fn live_launch_shows_the_progress() {
@@ -528,12 +529,12 @@ fn live_launch_shows_the_progress() {
         assert!(l.contains(" samples/s  "), "{l}");
     }
     // The launcher's own lines are where they were.
-    assert!(out.contains("[launch] all 10 processes finished"), "{out}");
+    assert!(out.contains("[launch] all 6 processes finished"), "{out}");
     assert!(out.contains("[launch] started /wind_replay (pid "), "{out}");
 
     let (out, err) = run(&["--quiet"]);
     assert!(!err.contains("[launch] progress"), "{err}");
-    assert!(out.contains("[launch] all 10 processes finished"), "{out}");
+    assert!(out.contains("[launch] all 6 processes finished"), "{out}");
 }
 
 /// Bad input: clear messages and exit codes (clap's 2 for bad arguments, 1 otherwise).

@@ -11,7 +11,8 @@
 //! so that it fits 80 columns) follows `turbine_msgs/msg/StudyProgress` (the accountant's
 //! latched `/study_progress`). Reading it makes the launcher one more DDS participant, so it
 //! joins only when the line is actually drawn: a launch from a script, a test or a pipe costs no
-//! participant (RustDDS finds about 12 per host over loopback, the paper study has 10). The
+//! participant (RustDDS finds about 12 per host over loopback; the paper study has 6, or 10 with
+//! `composition:=false`). The
 //! launcher's own lines and the nodes' forwarded output are printed with the progress line
 //! suspended, so it never garbles them. The hidden `--progress=always` prints the same progress
 //! as plain lines on standard error when it is not a terminal.
