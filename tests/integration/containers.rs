@@ -196,14 +196,14 @@ fn tool(domain: &str, args: &[&str]) -> std::process::Output {
 #[test]
 fn composed_nodes_have_their_own_names_and_parameters_in_the_graph() {
     let domain = "102";
-    // The paper study, paced (a minute at most; stopped by SIGINT, the launcher then stops the
+    // The paper study, paced (two minutes at most; stopped by SIGINT, the launcher then stops the
     // containers and nodes).
     let mut child = command("turbine")
         .args([
             "launch",
             &launch_file("paper_study.launch.yaml"),
             "speedup:=600",
-            "max_samples:=60",
+            "max_samples:=120",
         ])
         .env("ROS_DOMAIN_ID", domain)
         .stdin(Stdio::null())
@@ -237,9 +237,11 @@ fn composed_nodes_have_their_own_names_and_parameters_in_the_graph() {
         }
         std::thread::sleep(Duration::from_millis(500));
     }
+    // A loaded machine answers slowly: 30 s per call rather than the default 10.
     let param = |args: &[&str]| {
         let mut a = vec!["param"];
         a.extend_from_slice(args);
+        a.extend_from_slice(&["--timeout", "30"]);
         tool(domain, &a)
     };
     let plant = param(&["get", "/gamma_0_9/generator_plant", "gamma", "use_sim_time"]);
