@@ -29,6 +29,9 @@
 //!   exit 1), except the nodes that handle their signals (the bag recorder finishes its bag).
 //!   Unlike a lone node process, a container does not die of SIGTERM's default action: it
 //!   handles it, for the recorder's sake, and stops like on Ctrl-C.
+//! - RustDDS has no in-process path: the composed nodes hear each other over UDP multicast, so a
+//!   host whose only interface is `lo` without MULTICAST needs `ip link set lo multicast on`
+//!   (or separate processes).
 //! - Not implemented: the `_container/load_node` / `unload_node` / `list_nodes` services by which
 //!   `ros2 launch` (launch_ros' `LoadComposableNodes`) and `ros2 component load` load nodes into
 //!   a running `component_container`; here the nodes are given on the command line (which
