@@ -495,9 +495,9 @@ mod tests {
                     torque_ref: -123_456.789,
                     pitch,
                 };
-                let m = command_msg(&cmd, 7, 3, 1.5);
+                let m = command_msg(&cmd, 7, 3, 1.5, 1.25);
                 assert_eq!(command_of(&m), Some(cmd));
-                assert_eq!((m.sequence, m.step), (7, 3));
+                assert_eq!((m.sequence, m.step, m.torque_scale), (7, 3, 1.25));
             }
         }
         let mut m = command_msg(
@@ -509,6 +509,7 @@ mod tests {
             0,
             0,
             0.0,
+            1.0,
         );
         m.pitch_mode = 9;
         assert_eq!(command_of(&m), None);
