@@ -336,3 +336,59 @@ fn faults_and_compensation_over_dds_equal_in_process_steady_state_paper_study() 
         );
     }
 }
+
+#[test]
+fn diagnostics_are_decoded_by_cyclone_from_the_standard_definition() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let domain = 93;
+    let script = turbine_tests::workspace_root()
+        .join("tests")
+        .join("interop")
+        .join("diagnostics_peer.py");
+    let mut child = Command::new(turbine_tests::python())
+        .arg(&script)
+        .args(["--count", "30", "--timeout", "240"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the python peer starts");
+    let lines = turbine_tests::lines_of(&mut child);
+    let _peer = turbine_tests::KillOnDrop(child);
+    let wait_for = |prefix: &str, timeout: Duration| -> String {
+        let end = Instant::now() + timeout;
+        let mut seen = Vec::new();
+        while let Some(left) = end.checked_duration_since(Instant::now()) {
+            match lines.recv_timeout(left) {
+                Ok(l) if l.starts_with(prefix) => return l,
+                Ok(l) => seen.push(l),
+                Err(_) => break,
+            }
+        }
+        panic!("no `{prefix}` from the peer in {timeout:?}:\n{}", seen.join("\n"))
+    };
+    wait_for("EVENT ready", Duration::from_secs(60));
+    crate::nodes::launch(
+        "turbine.launch.yaml",
+        domain,
+        &["max_samples:=300".into(), "gamma:=0.9".into()],
+        Duration::from_secs(240),
+    );
+    let line = wait_for("SUMMARY ", Duration::from_secs(60));
+    let s: Value = serde_json::from_str(line.trim_start_matches("SUMMARY ")).unwrap();
+    assert!(s["arrays"].as_u64().unwrap() >= 30, "{s}");
+    assert!(
+        s["names"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n.as_str().unwrap().contains("torque")),
+        "{s}"
+    );
+    assert_eq!(s["hardware_ids"], serde_json::json!(["/turbine"]), "{s}");
+    // γ = 0.9 deviates from nominal torque: WARN.
+    assert!(s["levels"].as_array().unwrap().contains(&1.into()), "{s}");
+    let hat = f(&s["gamma_hat"]["/turbine"]);
+    assert!((hat - 0.9).abs() < 0.009, "{s}");
+}

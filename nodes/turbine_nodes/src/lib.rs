@@ -75,8 +75,9 @@ parameter_struct! {
         record: String = String::new(),
         /// A torque monitor watches each turbine (`torque_monitor`): the controller answers a
         /// state in the dynamic method once the monitor's estimate of it is in, and the
-        /// accountant books the monitor's per-sample summaries into the report.
-        monitor: bool = true,
+        /// accountant books the monitor's per-sample summaries into the report. Off for a node
+        /// started alone; the launch files' `monitor` argument (default `true`) sets it.
+        monitor: bool = false,
         /// The controller divides its torque reference by the monitor's γ̂ (within
         /// `max_torque_pu`); needs `monitor`.
         compensate: bool = false,
