@@ -392,3 +392,33 @@ fn diagnostics_are_decoded_by_cyclone_from_the_standard_definition() {
     let hat = f(&s["gamma_hat"]["/turbine"]);
     assert!((hat - 0.9).abs() < 0.009, "{s}");
 }
+
+#[test]
+fn monitor_and_compensation_work_in_turbulence() {
+    // The windiest two days of the year (December 11th and 12th, mean 10.6 m/s: regimes II
+    // and III), Kaimal turbulence at 12 %.
+    let (_w, wind) = wind_rows_from(344 * 144, 288);
+    let r = study(&[
+        "--wind",
+        &wind,
+        "--method",
+        "dynamic",
+        "--turbulence-intensity",
+        "0.12",
+        "--gamma",
+        "1.0,0.8",
+        "--compensate",
+        "-p",
+        "max_torque_pu:=1.5",
+    ]);
+    assert_eq!(r["scenario"]["turbulence_intensity"], 0.12);
+    assert!(r["scenario"]["wind_model"].as_str().unwrap().contains("Kaimal"), "{}", r["scenario"]);
+    let res = &r["results"][1];
+    let hat = f(&res["monitor"]["gamma_hat"]);
+    assert!((hat - 0.8).abs() <= 0.008, "γ̂ = {hat} in turbulence");
+    let recovered = f(&res["compensation"]["recovered_pct"]);
+    assert!(recovered >= 90.0, "{recovered} % recovered in turbulence: {}", res["compensation"]);
+    // Nothing settles in turbulence: every control period was integrated.
+    let stats = &r["dynamic_vs_steady_state"][1]["stats"];
+    assert_eq!(f(&stats["fast_forwarded_s"]), 0.0, "{stats}");
+}
