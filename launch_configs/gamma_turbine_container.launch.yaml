@@ -13,7 +13,10 @@ launch:
 - arg: {name: speedup, default: "0"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
 - arg: {name: record, default: "", description: "bag being recorded of the study (the nodes then wait for the recorder)"}
+# With the monitor (three nodes) or without it (two): launch_ros has no condition on a
+# composable_node, so the container is declared twice.
 - node_container:
+    if: "$(var monitor)"
     pkg: turbine_nodes
     exec: turbine_container
     name: "$(var turbine)_container"
@@ -57,7 +60,6 @@ launch:
       plugin: turbine_nodes::TorqueMonitor
       name: torque_monitor
       namespace: "$(var turbine)"
-      if: "$(var monitor)"
       param:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}
@@ -68,4 +70,45 @@ launch:
       - {name: speedup, value: "$(var speedup)"}
       - {name: record, value: "$(var record)"}
       remap:
+      - {from: study_progress, to: /study_progress}
+- node_container:
+    unless: "$(var monitor)"
+    pkg: turbine_nodes
+    exec: turbine_container
+    name: "$(var turbine)_container"
+    namespace: ''
+    output: screen
+    composable_node:
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::RegimeController
+      name: regime_controller
+      namespace: "$(var turbine)"
+      param:
+      - {from: "$(var params_file)"}
+      - {name: use_sim_time, value: true}
+      - {name: method, value: "$(var method)"}
+      - {name: monitor, value: "$(var monitor)"}
+      - {name: compensate, value: "$(var compensate)"}
+      - {name: faults, value: "$(var faults)"}
+      - {name: speedup, value: "$(var speedup)"}
+      - {name: record, value: "$(var record)"}
+      remap:
+      - {from: wind, to: /wind}
+      - {from: study_progress, to: /study_progress}
+    - pkg: turbine_nodes
+      plugin: turbine_nodes::GeneratorPlant
+      name: generator_plant
+      namespace: "$(var turbine)"
+      param:
+      - {from: "$(var params_file)"}
+      - {name: use_sim_time, value: true}
+      - {name: gamma, value: "$(var gamma)"}
+      - {name: method, value: "$(var method)"}
+      - {name: monitor, value: "$(var monitor)"}
+      - {name: compensate, value: "$(var compensate)"}
+      - {name: faults, value: "$(var faults)"}
+      - {name: speedup, value: "$(var speedup)"}
+      - {name: record, value: "$(var record)"}
+      remap:
+      - {from: wind, to: /wind}
       - {from: study_progress, to: /study_progress}
