@@ -647,8 +647,12 @@ class Observer:
             self.err(f"generator_state {key}: non-finite lambda/c_P at {r.value} m/s: {m}")
         if m.step == 0 and (m.header.stamp.sec, m.header.stamp.nanosec) != split_time(r.t):
             self.err(f"generator_state {key}: stamp is not the wind sample's")
-        if self.args.method == "steady-state" and m.step != 0:
+        # Steady-state: the starting state (step 0) and, after the command, the settled one
+        # (step 1, stamped at the sample's end: the 10-min record a SCADA system keeps).
+        if self.args.method == "steady-state" and m.step not in (0, 1):
             self.err(f"generator_state {key}: step {m.step} in steady-state")
+        if self.args.method == "steady-state" and m.step == 1 and not m.commanded:
+            self.err(f"generator_state {key}: a settled state that is not commanded")
 
     def on_command(self, m) -> None:
         self.counts["torque_command"] += 1
@@ -732,8 +736,11 @@ class Observer:
         if s0 != valid:
             self.err(f"generator_state step 0: {len(s0)} samples, expected the {len(valid)} valid ones "
                      f"(missing {sorted(valid - s0)[:10]}, extra {sorted(s0 - valid)[:10]})")
-        if set(self.commands) != set(self.states):
-            a, b = set(self.states) - set(self.commands), set(self.commands) - set(self.states)
+        # Every state is answered, but the steady-state method's settled ones (step 1).
+        answered = {k for k in self.states
+                    if not (self.args.method == "steady-state" and k[1] == 1)}
+        if set(self.commands) != answered:
+            a, b = answered - set(self.commands), set(self.commands) - answered
             self.err(f"torque_command/generator_state keys differ: {len(a)} states unanswered "
                      f"(e.g. {sorted(a)[:5]}), {len(b)} commands without state (e.g. {sorted(b)[:5]})")
         lost = [i for i in range(n) if i not in self.energies]
@@ -1172,7 +1179,8 @@ def replay(args, reg: TypeRegistry) -> int:
         clock_w.write(Clock(clock=Time(sec=sec, nanosec=ns)))
         m = Wind(header=Header(stamp=Time(sec=sec, nanosec=ns), frame_id=""),
                  sequence=i, total=total, valid=r.value is not None,
-                 measured_speed=v, true_speed=v, duration=step_s)
+                 measured_speed=v, true_speed=v, duration=step_s,
+                 turbulence_intensity=0.0, turbulence_seed=0)
         wind_w.write(m)
         if i in repeat:
             wind_w.write(m)

@@ -218,6 +218,13 @@ impl FaultScenario {
         self.validate(a, b, turbine, gammas)
     }
 
+    /// What can be checked without the wind data (a node that does not read it, such as the
+    /// generator plant): every scaling the scenario can reach over all time leaves each γ a
+    /// stable regime-II equilibrium. The times are checked by [`FaultScenario::validate`].
+    pub fn validate_model(&self, turbine: &Turbine, gammas: &[f64]) -> Result<(), ScenarioError> {
+        self.check_equilibria(f64::MIN, f64::MAX, turbine, gammas)
+    }
+
     fn check_equilibria(
         &self,
         start_s: f64,

@@ -165,7 +165,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let gamma = plant_params.gamma;
     let scenario = study.scenario()?;
     // What can be checked without the wind data (the accountant checks the times).
-    scenario.validate(f64::MIN, f64::MAX, &turbine, &[gamma])?;
+    scenario.validate_model(&turbine, &[gamma])?;
     let mut core = PlantCore::new(&turbine, gamma, method, &scenario)?;
     if study.paced() {
         // Paced, simulated time follows the wall clock: nothing to skip.
