@@ -164,7 +164,7 @@ fn get<'a>(doc: &'a [(String, String)], key: &str) -> &'a str {
         .unwrap_or_else(|| panic!("no `{key}` in {doc:?}"))
 }
 
-/// A run of one turbine (`turbine.launch.yaml`, namespace /turbine, 4 processes) paced at
+/// A run of one turbine (`turbine.launch.yaml`, namespace /turbine, 5 processes) paced at
 /// 20 samples/s (100 s): the three tools against it, as a user would run them.
 #[test]
 fn live_tools_watch_a_launched_turbine() {
@@ -242,12 +242,13 @@ fn live_tools_watch_a_launched_turbine() {
             "/turbine/energy_accountant",
             "/turbine/generator_plant",
             "/turbine/regime_controller",
+            "/turbine/torque_monitor",
             "/turbine/wind_replay"
         ],
         "{}",
         logs()
     );
-    assert_eq!(tool_ok(DOMAIN, &["nodes", "--all", "-c"]).trim(), "4");
+    assert_eq!(tool_ok(DOMAIN, &["nodes", "--all", "-c"]).trim(), "5");
 
     // ros2 topic echo --once: one YAML document, the fields in .msg order.
     let once = tool_ok(
@@ -469,7 +470,7 @@ fn live_tools_read_a_foreign_cyclone_publisher() {
     assert_eq!(
         csv.trim(),
         format!(
-            "1388534400,0,,0,100,True,{v},{v},600.0",
+            "1388534400,0,,0,100,True,{v},{v},600.0,0.0,0",
             v = rows[0].unwrap()
         ),
     );
