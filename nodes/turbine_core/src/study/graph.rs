@@ -694,6 +694,9 @@ pub struct MonitorCore {
     method: Method,
     /// Torque references sent, by the state they answered (dynamic), until their period ends.
     sent: std::collections::VecDeque<(StateKey, f64)>,
+    /// Paced runs: states are paired with the latest command (real delays, nothing waits).
+    paced: bool,
+    latest: Option<f64>,
     updates: u32,
     alarms_before: usize,
     last_time: Option<f64>,
@@ -713,15 +716,25 @@ impl MonitorCore {
             monitor: TorqueMonitor::new(params, turbine.rated_power(), limit)?,
             method,
             sent: std::collections::VecDeque::new(),
+            paced: false,
+            latest: None,
             updates: 0,
             alarms_before: 0,
             last_time: None,
         })
     }
 
+    /// For paced runs (simulated time on the wall clock): states lost to a slow reader are
+    /// not waited for; each is paired with the latest command.
+    pub fn paced(mut self) -> Self {
+        self.paced = true;
+        self
+    }
+
     /// The controller sent `torque_ref` in answer to state `key`.
     pub fn command(&mut self, key: StateKey, torque_ref: f64) {
-        if self.method == Method::Dynamic {
+        self.latest = Some(torque_ref);
+        if self.method == Method::Dynamic && !self.paced {
             self.sent.push_back((key, torque_ref));
         }
     }
@@ -729,6 +742,7 @@ impl MonitorCore {
     /// Whether the monitor has what it needs to take `state` (the command for its period).
     pub fn ready(&self, state: &StateOut) -> bool {
         self.method == Method::SteadyState
+            || self.paced
             || !state.commanded
             || self.sent.iter().any(|(k, _)| *k == state.period)
     }
@@ -737,6 +751,8 @@ impl MonitorCore {
     pub fn state(&mut self, state: &StateOut) -> Result<Estimate, GraphError> {
         let torque_ref = match (self.method, state.commanded) {
             (_, false) => None,
+            // Paced: the plant applies the latest command on its own clock; so does the pairing.
+            (Method::Dynamic, true) if self.paced => self.latest,
             (Method::SteadyState, true) => Some(state.torque_setpoint),
             (Method::Dynamic, true) => {
                 // Commands older than this period's are done with.

@@ -38,9 +38,11 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let cmd_pub = node.publisher::<TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
-    let per_state = study.monitor && method == Method::Dynamic;
+    // Paced, nothing waits (the plant steps on its own clock): the latest estimate is used.
+    let per_state = study.monitor && method == Method::Dynamic && !study.paced();
+    let latest_only = study.monitor && method == Method::Dynamic && study.paced();
     let per_sample = study.compensate && method == Method::SteadyState;
-    let estimate_sub = per_state
+    let estimate_sub = (per_state || latest_only)
         .then(|| node.subscription::<GammaEstimate>(topics::GAMMA_ESTIMATE, &step_qos()))
         .transpose()?;
     let sample_sub = per_sample
@@ -93,6 +95,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let mut by_state: BTreeMap<(u64, u32), f64> = BTreeMap::new();
     let mut by_sample: BTreeMap<u64, f64> = BTreeMap::new();
     let mut last_state: Option<(u64, u32)> = None;
+    let mut latest_gamma_hat = 1.0;
     loop {
         tokio::select! {
             m = winds.next() => {
@@ -118,7 +121,11 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             }
             e = estimates.next() => {
                 let e = e.context("gamma estimates ended")??;
-                by_state.insert((e.sequence, e.step), e.gamma_hat);
+                if latest_only {
+                    latest_gamma_hat = e.gamma_hat;
+                } else {
+                    by_state.insert((e.sequence, e.step), e.gamma_hat);
+                }
             }
             m = samples.next() => {
                 let m = m.context("monitor samples ended")??;
@@ -157,7 +164,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     None => break,
                 }
             } else {
-                1.0
+                latest_gamma_hat
             };
             let state = state_of(s);
             let (cmd, scale) = core.answer(&state, gamma_hat);

@@ -39,6 +39,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let method = study.method()?;
     let turbine = Turbine::new(params)?;
     let mut core = MonitorCore::new(&turbine, method, &monitor_params, study.compensate)?;
+    if study.paced() {
+        core = core.paced();
+    }
     let state_sub = node.subscription::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?;
     let cmd_sub = node.subscription::<TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
     let energy_sub = node.subscription::<SampleEnergy>(topics::SAMPLE_ENERGY, &energy_qos())?;
