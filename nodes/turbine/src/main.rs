@@ -178,6 +178,11 @@ struct StudyArgs {
     /// Write the JSON report here (`-` for standard output).
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Write the figures (PNG and SVG, 1200x800) into this directory: Fig. 4, 6b, 6c, 7; Fig. 6a
+    /// for the steady-state method without faults; Fig. 8 (the torque monitor and the energy
+    /// recovered) unless --no-monitor.
+    #[arg(long, value_name = "DIR")]
+    figures: Option<PathBuf>,
     /// Print no table.
     #[arg(long, short)]
     quiet: bool,
@@ -331,15 +336,15 @@ fn study(args: StudyArgs) -> Result<()> {
         turbulence_intensity: args.turbulence_intensity,
         turbulence_seed: args.turbulence_seed,
     };
+    let mut extended_study = None;
     let mut report = if args.no_monitor && ext.is_paper() {
         let study = run_study(&turbine, &wind, &args.gamma, method)?;
         Report::new(&turbine, &wind, &study)
     } else {
-        run_extended_study(&turbine, &wind, &args.gamma, method, &ext)?.report(
-            &turbine,
-            &wind,
-            scenario_info(args.faults.as_deref(), &ext),
-        )
+        let extended = run_extended_study(&turbine, &wind, &args.gamma, method, &ext)?;
+        let report = extended.report(&turbine, &wind, scenario_info(args.faults.as_deref(), &ext));
+        extended_study = Some(extended);
+        report
     };
     if let Some(path) = &args.measured {
         let mut options = ReadOptions::power();
@@ -364,6 +369,31 @@ fn study(args: StudyArgs) -> Result<()> {
         } else {
             std::fs::write(path, text + "\n")
                 .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+    }
+    if let Some(dir) = &args.figures {
+        // Fig. 6a's powers are the steady-state ones: only for that method, without faults.
+        let series = (method == Method::SteadyState && ext.scenario.is_static())
+            .then(|| turbine_plots::RunSeries::steady_state(&turbine, &wind, &args.gamma))
+            .transpose()?;
+        // Fig. 8 from the runs as operated (compensated when asked for), with the monitor only.
+        let monitors = extended_study
+            .as_ref()
+            .filter(|_| !args.no_monitor)
+            .map(turbine_plots::MonitorRuns::of);
+        let files = turbine_plots::render_figure_set(
+            &report,
+            &turbine,
+            series.as_ref(),
+            monitors.as_ref(),
+            dir,
+            turbine_plots::DEFAULT_SIZE,
+            &turbine_plots::Format::ALL,
+        )?;
+        if !args.quiet {
+            for f in files {
+                eprintln!("wrote {}", f.path.display());
+            }
         }
     }
     Ok(())

@@ -9,6 +9,7 @@
 //! | [`FIG6B`] `fig6b_energy` | energy per γ (bars), the loss against γ = 1 annotated |
 //! | [`FIG6C`] `fig6c_earnings` | earnings per γ at the tariff, the loss in EUR annotated |
 //! | [`FIG7`] `fig7_loss_by_regime` | the loss against γ = 1 split into regimes II and III, in energy and as shares |
+//! | [`FIG8`] `fig8_monitor` | the torque monitor over the run (true γ(t), γ̂(t) ± 2σ, WARN/ERROR alarms) and the loss per γ without and with compensation, with the share recovered |
 //!
 //! Rendering is pure Rust (plotters' bitmap and SVG backends); the font is the bundled DejaVu Sans
 //! (`fonts/`, Bitstream Vera licence), registered once as `sans-serif`.
@@ -46,6 +47,9 @@ mod draw;
 mod fig4;
 mod fig6;
 mod fig7;
+mod fig8;
+
+pub use fig8::{MonitorRuns, MonitorTrace, monitor_traces};
 
 use draw::{DResult, GammaPalette};
 
@@ -66,6 +70,8 @@ pub const FIG6B: &str = "fig6b_energy";
 pub const FIG6C: &str = "fig6c_earnings";
 /// Name of Fig. 7: losses split by regime.
 pub const FIG7: &str = "fig7_loss_by_regime";
+/// Name of Fig. 8: the torque monitor over the run and the energy recovered by compensation.
+pub const FIG8: &str = "fig8_monitor";
 
 const FONT_BYTES: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
 
@@ -424,12 +430,53 @@ pub fn render_fig7(
     write(&fig7::Fig7::new(report), path, format, size)
 }
 
+/// Fig. 8: (a) over the run's time, per γ the true torque factor γ(t) (samples without torque
+/// left out), the monitor's estimate γ̂(t) with its ±2σ band and every alarm as a marker (WARN
+/// an amber triangle, ERROR a crimson diamond); (b) per γ the energy lost against ideal control
+/// without compensation and the residual loss with it, labelled with the share recovered (when
+/// the report has no compensation, panel (b) says so).
+///
+/// `runs` are the monitors of panel (a), in the order of `report.results` (see
+/// [`MonitorRuns::of`]). Returns what panel (a) drew ([`monitor_traces`] at this size): every
+/// alarm with a finite time and γ̂ is among it.
+pub fn render_fig8(
+    report: &Report,
+    runs: &MonitorRuns<'_>,
+    path: &Path,
+    format: Format,
+    size: (u32, u32),
+) -> Result<Vec<MonitorTrace>, PlotError> {
+    check_size(size)?;
+    let traces = monitor_traces(report, &runs.monitors, fig8::buckets_for(size.0));
+    let pal = palette(report, None);
+    write(
+        &fig8::Fig8::new(report, &traces, runs, &pal),
+        path,
+        format,
+        size,
+    )?;
+    Ok(traces)
+}
+
 /// Renders the figures into `out_dir` (created if needed) as `<name>.<ext>` for each format;
 /// Fig. 6a only when `series` is given. Returns the figures written, in order.
 pub fn render_figures(
     report: &Report,
     turbine: &Turbine,
     series: Option<&RunSeries>,
+    out_dir: &Path,
+    size: (u32, u32),
+    formats: &[Format],
+) -> Result<Vec<Figure>, PlotError> {
+    render_figure_set(report, turbine, series, None, out_dir, size, formats)
+}
+
+/// As [`render_figures`], and Fig. 8 last when `monitors` is given (see [`render_fig8`]).
+pub fn render_figure_set(
+    report: &Report,
+    turbine: &Turbine,
+    series: Option<&RunSeries>,
+    monitors: Option<&MonitorRuns<'_>>,
     out_dir: &Path,
     size: (u32, u32),
     formats: &[Format],
@@ -468,6 +515,12 @@ pub fn render_figures(
         write_bars(report, &pal, fig6::BarKind::Earnings, p, f, size)
     })?;
     emit(FIG7, &|p, f| write(&fig7::Fig7::new(report), p, f, size))?;
+    if let Some(runs) = monitors {
+        let traces = monitor_traces(report, &runs.monitors, fig8::buckets_for(size.0));
+        emit(FIG8, &|p, f| {
+            write(&fig8::Fig8::new(report, &traces, runs, &pal), p, f, size)
+        })?;
+    }
     Ok(out)
 }
 
