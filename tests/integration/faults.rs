@@ -366,7 +366,10 @@ fn diagnostics_are_decoded_by_cyclone_from_the_standard_definition() {
                 Err(_) => break,
             }
         }
-        panic!("no `{prefix}` from the peer in {timeout:?}:\n{}", seen.join("\n"))
+        panic!(
+            "no `{prefix}` from the peer in {timeout:?}:\n{}",
+            seen.join("\n")
+        )
     };
     wait_for("EVENT ready", Duration::from_secs(60));
     crate::nodes::launch(
@@ -412,12 +415,23 @@ fn monitor_and_compensation_work_in_turbulence() {
         "max_torque_pu:=1.5",
     ]);
     assert_eq!(r["scenario"]["turbulence_intensity"], 0.12);
-    assert!(r["scenario"]["wind_model"].as_str().unwrap().contains("Kaimal"), "{}", r["scenario"]);
+    assert!(
+        r["scenario"]["wind_model"]
+            .as_str()
+            .unwrap()
+            .contains("Kaimal"),
+        "{}",
+        r["scenario"]
+    );
     let res = &r["results"][1];
     let hat = f(&res["monitor"]["gamma_hat"]);
     assert!((hat - 0.8).abs() <= 0.008, "γ̂ = {hat} in turbulence");
     let recovered = f(&res["compensation"]["recovered_pct"]);
-    assert!(recovered >= 90.0, "{recovered} % recovered in turbulence: {}", res["compensation"]);
+    assert!(
+        recovered >= 90.0,
+        "{recovered} % recovered in turbulence: {}",
+        res["compensation"]
+    );
     // Nothing settles in turbulence: every control period was integrated.
     let stats = &r["dynamic_vs_steady_state"][1]["stats"];
     assert_eq!(f(&stats["fast_forwarded_s"]), 0.0, "{stats}");
