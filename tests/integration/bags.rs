@@ -40,6 +40,9 @@ fn record_study(
         .arg(format!("wind:={}", wind.display()))
         .arg(format!("report:={}", report.display()))
         .arg(format!("record:={}", dir.join("bag").display()))
+        // The recorder does not take the monitor's topics yet: the bag's report has no monitor
+        // section to compare.
+        .arg("monitor:=false")
         .args(extra)
         .arg("--quiet")
         .env("ROS_DOMAIN_ID", domain.to_string())
@@ -337,6 +340,7 @@ fn turbine_record_all_records_a_running_study_until_it_completes() {
         .arg(launch_file("paper_study.launch.yaml"))
         .arg(format!("wind:={}", wind.display()))
         .arg("speedup:=60000")
+        .arg("monitor:=false")
         .arg("--quiet")
         .env("ROS_DOMAIN_ID", "92")
         .output()

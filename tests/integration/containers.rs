@@ -85,13 +85,13 @@ fn paper_study_composed_equals_separate_processes() {
         &[month, "composition:=false".into()],
         Duration::from_secs(180),
     );
-    // 6 processes (= DDS participants) instead of 10.
+    // 6 processes (= DDS participants) instead of 14 (with the torque monitors).
     assert!(
         out_c.contains("[launch] all 6 processes finished"),
         "{out_c}"
     );
     assert!(
-        out_s.contains("[launch] all 10 processes finished"),
+        out_s.contains("[launch] all 14 processes finished"),
         "{out_s}"
     );
     for ns in ["gamma_1_0", "gamma_0_9", "gamma_0_8", "gamma_0_7"] {
@@ -215,15 +215,19 @@ fn composed_nodes_have_their_own_names_and_parameters_in_the_graph() {
         "/energy_accountant",
         "/gamma_0_7/generator_plant",
         "/gamma_0_7/regime_controller",
+        "/gamma_0_7/torque_monitor",
         "/gamma_0_7_container",
         "/gamma_0_8/generator_plant",
         "/gamma_0_8/regime_controller",
+        "/gamma_0_8/torque_monitor",
         "/gamma_0_8_container",
         "/gamma_0_9/generator_plant",
         "/gamma_0_9/regime_controller",
+        "/gamma_0_9/torque_monitor",
         "/gamma_0_9_container",
         "/gamma_1_0/generator_plant",
         "/gamma_1_0/regime_controller",
+        "/gamma_1_0/torque_monitor",
         "/gamma_1_0_container",
         "/wind_replay",
     ];
