@@ -172,6 +172,13 @@ impl Lane {
                     }
                     break e;
                 }
+                // In-process every sample is done before the next starts: nothing waits.
+                PlantStep::Held => {
+                    return Err(StudyError::Graph(format!(
+                        "sample {}: held behind an unfinished sample",
+                        w.sequence
+                    )));
+                }
                 PlantStep::State(s) => {
                     let gamma_hat = match (method, self.monitor.as_mut()) {
                         (Method::Dynamic, Some(m)) => m.state(&s).map_err(graph_error)?.gamma_hat,

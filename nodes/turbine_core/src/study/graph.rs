@@ -110,6 +110,9 @@ pub enum PlantStep {
     State(StateOut),
     /// The sample's energy (steady-state: after its settled state).
     Energy(Option<StateOut>, EnergyOut),
+    /// A missing sample whose (empty) energy waits for the samples before it:
+    /// [`PlantCore::released`] gives it once they are done.
+    Held,
 }
 
 /// Errors of the graph's objects: a message out of protocol.
@@ -174,6 +177,8 @@ pub struct PlantCore {
     last_period: (f64, f64, PitchMode),
     /// Whether the faults leave the steady-state method's closed form (10) exact.
     plain: bool,
+    /// Missing samples' energies held behind a waiting sample (its sequence).
+    held: std::collections::VecDeque<(u64, EnergyOut)>,
 }
 
 impl PlantCore {
@@ -206,6 +211,7 @@ impl PlantCore {
             last_key: None,
             last_period: (0.0, 0.0, PitchMode::Optimal),
             plain: scenario.is_static(),
+            held: std::collections::VecDeque::new(),
         })
     }
 
@@ -223,6 +229,15 @@ impl PlantCore {
     /// Whether a sample is under way (dynamic) or waiting for its command.
     pub fn busy(&self) -> bool {
         !self.active.is_empty()
+    }
+
+    /// The next held energy of a missing sample, once every sample before it is done.
+    pub fn released(&mut self) -> Option<EnergyOut> {
+        let &(behind, _) = self.held.front()?;
+        if self.active.iter().any(|a| a.wind.sequence == behind) {
+            return None;
+        }
+        self.held.pop_front().map(|(_, e)| e)
     }
 
     /// The key of the state the next command must answer.
@@ -269,7 +284,14 @@ impl PlantCore {
                 self.carried = None;
                 self.last_key = None;
             }
-            return Ok(PlantStep::Energy(None, self.missing(w)));
+            let e = self.missing(w);
+            // Steady-state samples arrive ahead of their commands: a missing one waits behind
+            // the last one waiting, so that the energies leave in sample order.
+            if let Some(behind) = self.active.back().map(|a| a.wind.sequence) {
+                self.held.push_back((behind, e));
+                return Ok(PlantStep::Held);
+            }
+            return Ok(PlantStep::Energy(None, e));
         }
         let (state, commanded) = match self.method {
             Method::SteadyState => (self.provisional_state(w), false),

@@ -19,7 +19,7 @@ use turbine_core::model::plant::PlantParams;
 use turbine_core::model::signals::{PitchMode, TorqueCommand};
 use turbine_core::parameter_struct;
 use turbine_core::study::Method;
-use turbine_core::study::graph::{PlantCore, PlantStep, StateOut, WindInput};
+use turbine_core::study::graph::{EnergyOut, PlantCore, PlantStep, StateOut, WindInput};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::{
     self as msg, GeneratorState, RecorderProgress, SampleEnergy, StudyProgress, WindSample,
@@ -130,12 +130,25 @@ impl Outputs {
                 if let Some(s) = settled {
                     self.state(core, s)?;
                 }
-                self.energy
-                    .publish(energy_msg(e, self.gamma))
-                    .map_err(|err| anyhow!("publishing sample energy {}: {err:?}", e.sequence))?;
+                self.energy(e)?;
                 Ok(true)
             }
+            PlantStep::Held => Ok(false),
         }
+    }
+
+    fn energy(&self, e: &EnergyOut) -> Result<()> {
+        self.energy
+            .publish(energy_msg(e, self.gamma))
+            .map_err(|err| anyhow!("publishing sample energy {}: {err:?}", e.sequence))
+    }
+
+    /// The missing samples' energies that waited for the samples before them.
+    fn released(&self, core: &mut PlantCore) -> Result<()> {
+        while let Some(e) = core.released() {
+            self.energy(&e)?;
+        }
+        Ok(())
     }
 }
 
@@ -278,6 +291,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 if out.step(&core, &step)? && method == Method::Dynamic {
                     start_next(&mut core, &mut queue)?;
                 }
+                out.released(&mut core)?;
             }
             _ = timer.tick(), if paced_dynamic => {
                 gate.admit(&out.published, &node).await?;
