@@ -462,7 +462,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     if let Some(problem) = sequence_problem(r, pos) {
                         losses.push(problem);
                     }
-                    r.last = Some(pos);
+                    if r.last.is_none_or(|l| pos > l) {
+                        r.last = Some(pos);
+                    }
                     if r.name == wind_topic {
                         wind_last = Some(pos.0);
                     }
@@ -628,6 +630,9 @@ fn sequence_problem(r: &Recorded, pos: (u64, u32)) -> Option<String> {
     let ok = match r.last {
         // A recorder that joins late starts wherever the study is.
         None => true,
+        // The steady-state method's settled states (step 1) come after their command, while
+        // later samples' starting states (step 0) are already out: they may lag behind.
+        Some((ls, _)) if r.stepped && step == 1 && seq <= ls => true,
         Some((ls, lst)) if r.stepped => (seq == ls && step == lst + 1) || (seq > ls && step == 0),
         Some((ls, _)) => seq == ls + 1,
     };
