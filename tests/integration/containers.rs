@@ -242,11 +242,20 @@ fn composed_nodes_have_their_own_names_and_parameters_in_the_graph() {
         std::thread::sleep(Duration::from_millis(500));
     }
     // A loaded machine answers slowly: 30 s per call rather than the default 10.
+    // A service request of ros2-client can go unanswered right after discovery: ask again
+    // (three times at most) before calling the node deaf.
     let param = |args: &[&str]| {
         let mut a = vec!["param"];
         a.extend_from_slice(args);
-        a.extend_from_slice(&["--timeout", "30"]);
-        tool(domain, &a)
+        a.extend_from_slice(&["--timeout", "20"]);
+        let mut o = tool(domain, &a);
+        for _ in 0..2 {
+            if o.status.success() {
+                break;
+            }
+            o = tool(domain, &a);
+        }
+        o
     };
     let plant = param(&["get", "/gamma_0_9/generator_plant", "gamma", "use_sim_time"]);
     let controller = param(&["list", "/gamma_0_9/regime_controller"]);
