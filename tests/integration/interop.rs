@@ -463,7 +463,8 @@ fn cyclone_observes_the_four_nodes() {
     assert_eq!(summary["wind_unique"], n);
     assert_eq!(summary["sample_energies"], n);
     assert_eq!(summary["valid"], 496);
-    assert_eq!(summary["states"], 496);
+    // Steady-state: each valid sample's starting state and its settled state.
+    assert_eq!(summary["states"], 2 * 496);
     assert_eq!(summary["commands"], 496);
     assert_eq!(summary["complete"], true);
     let r = read_json(&report);
@@ -508,8 +509,10 @@ fn cyclone_replays_the_wind(domain: u16, method: &str, peer_first: bool) {
     let report = tmp.path().join("report.json");
     let inproc = tmp.path().join("in_process.json");
 
+    // The nodes started here have no torque monitor: nor has the in-process study.
     let o = turbine_tests::turbine(&[
         "study",
+        "--no-monitor",
         "--wind",
         &wind_s,
         "--gamma",

@@ -270,7 +270,9 @@ fn live_tools_watch_a_launched_turbine() {
             "valid",
             "measured_speed",
             "true_speed",
-            "duration"
+            "duration",
+            "turbulence_intensity",
+            "turbulence_seed"
         ]
     );
     assert!(once.starts_with("header:\n  stamp:\n    sec: "), "{once}");
