@@ -169,9 +169,8 @@ fn recorded_month_equals_the_live_report_for_us_and_for_foreign_readers() {
         );
         for ns in ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"] {
             assert_eq!(c[&format!("{ns}/sample_energy")], 4464, "{reader} {ns}");
-            // Steady-state: per valid sample one command and two states (the starting state
-            // it answers and the settled one, the 10-min record).
-            assert_eq!(c[&format!("{ns}/generator_state")], 2 * 4464, "{reader} {ns}");
+            // Steady-state without a monitor: one state and one command per valid sample.
+            assert_eq!(c[&format!("{ns}/generator_state")], 4464, "{reader} {ns}");
             assert_eq!(c[&format!("{ns}/torque_command")], 4464, "{reader} {ns}");
             // Running totals every 144 samples and at the end.
             assert_eq!(c[&format!("{ns}/energy")], 31, "{reader} {ns}");
@@ -365,7 +364,7 @@ fn turbine_record_all_records_a_running_study_until_it_completes() {
     assert_eq!(readers["rosbags"]["wind"][1], (0..600u64).sum::<u64>());
     for ns in ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"] {
         assert_eq!(c[&format!("{ns}/sample_energy")], 600, "{ns}");
-        assert_eq!(c[&format!("{ns}/generator_state")], 2 * 600, "{ns}");
+        assert_eq!(c[&format!("{ns}/generator_state")], 600, "{ns}");
     }
     // And the recording is a complete study.
     let r = report_of(&bag, &[]);

@@ -463,8 +463,8 @@ fn cyclone_observes_the_four_nodes() {
     assert_eq!(summary["wind_unique"], n);
     assert_eq!(summary["sample_energies"], n);
     assert_eq!(summary["valid"], 496);
-    // Steady-state: each valid sample's starting state and its settled state.
-    assert_eq!(summary["states"], 2 * 496);
+    // Steady-state without a monitor: each valid sample's starting state only.
+    assert_eq!(summary["states"], 496);
     assert_eq!(summary["commands"], 496);
     assert_eq!(summary["complete"], true);
     let r = read_json(&report);

@@ -109,6 +109,8 @@ struct Outputs {
     state: ros2_client::dds::Publisher<GeneratorState>,
     energy: ros2_client::dds::Publisher<SampleEnergy>,
     gamma: f64,
+    /// Publish the steady-state method's settled states (for the torque monitor).
+    settled_states: bool,
 }
 
 impl Outputs {
@@ -127,7 +129,9 @@ impl Outputs {
                 Ok(false)
             }
             PlantStep::Energy(settled, e) => {
-                if let Some(s) = settled {
+                // The steady-state method's settled state is the monitor's measurement; without
+                // a monitor nobody needs it (and it would double the states in flight).
+                if let Some(s) = settled.as_ref().filter(|_| self.settled_states) {
                     self.state(core, s)?;
                 }
                 self.energy(e)?;
@@ -189,6 +193,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         state: node.publisher::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?,
         energy: node.publisher::<SampleEnergy>(topics::SAMPLE_ENERGY, &energy_qos())?,
         gamma,
+        settled_states: study.monitor,
     };
     let wind_sub = node.subscription::<WindSample>(topics::WIND, &wind_qos())?;
     let cmd_sub = node.subscription::<msg::TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
