@@ -106,7 +106,18 @@ pub fn wait_success(
     what: &str,
 ) -> String {
     use std::io::Read;
-    let status = wait_timeout(child, timeout).expect(what);
+    let status = wait_timeout(child, timeout);
+    if status.is_none() {
+        // Interrupted as Ctrl-C would (a launcher then stops its processes), killed if that
+        // does not end it; its stderr so far says where it stood.
+        let _ = std::process::Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status();
+        if wait_timeout(child, std::time::Duration::from_secs(15)).is_none() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
     let mut err = String::new();
     child
         .stderr
@@ -114,6 +125,9 @@ pub fn wait_success(
         .expect("piped stderr")
         .read_to_string(&mut err)
         .unwrap();
+    let Some(status) = status else {
+        panic!("{what}: not within {timeout:?}; its stderr:\n{err}");
+    };
     assert!(status.success(), "{err}");
     err
 }
@@ -178,6 +192,54 @@ pub fn assert_fails_with(o: &Output, expected: &str) {
     assert_eq!(o.status.code(), Some(1), "exit code; stderr: {err}");
     assert!(!err.contains("panicked"), "panic: {err}");
     assert!(err.contains(expected), "expected `{expected}` in: {err}");
+}
+
+/// A network namespace of this test run with `lo` up, deleted on drop (needs root and
+/// iproute2, as the tests have).
+pub struct NetNs(pub String);
+
+impl NetNs {
+    /// Creates `turbine_<tag>_<pid>`.
+    pub fn new(tag: &str) -> Self {
+        let ns = NetNs(format!("turbine_{tag}_{}", std::process::id()));
+        let add = std::process::Command::new("ip")
+            .args(["netns", "add", &ns.0])
+            .status()
+            .unwrap();
+        assert!(
+            add.success(),
+            "`ip netns add` failed (the tests run as root with iproute2)"
+        );
+        ns.run(&["ip", "link", "set", "lo", "up"]);
+        ns
+    }
+
+    /// `program` to run in the namespace.
+    pub fn command(&self, program: impl AsRef<std::ffi::OsStr>) -> std::process::Command {
+        let mut c = std::process::Command::new("ip");
+        c.args(["netns", "exec", &self.0]).arg(program);
+        c
+    }
+
+    /// Runs `argv` in the namespace and returns its stdout; it must succeed.
+    pub fn output(&self, argv: &[&str]) -> String {
+        let o = self.command(argv[0]).args(&argv[1..]).output().unwrap();
+        assert!(o.status.success(), "{argv:?}: {}", stderr(&o));
+        stdout(&o)
+    }
+
+    /// Runs `argv` in the namespace; it must succeed.
+    pub fn run(&self, argv: &[&str]) {
+        self.output(argv);
+    }
+}
+
+impl Drop for NetNs {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("ip")
+            .args(["netns", "del", &self.0])
+            .status();
+    }
 }
 
 /// A child process that is killed when dropped (a failed test leaves nothing running).

@@ -4,6 +4,7 @@
 mod bad_input;
 mod bags;
 mod containers;
+mod discovery;
 mod faults;
 mod foxglove;
 mod interop;

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use turbine_tests::{
     KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, lines_of, stderr,
-    stdout, wait_success, wait_timeout,
+    stdout, wait_timeout,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -356,86 +356,4 @@ fn declared_parameters_are_visible_through_the_parameter_services() {
         "{}",
         stderr(&o)
     );
-}
-
-/// A network namespace of this test run, deleted on drop.
-struct NetNs(String);
-
-impl Drop for NetNs {
-    fn drop(&mut self) {
-        let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
-    }
-}
-
-#[test]
-fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
-    // A namespace of our own with nothing but `lo` (which has no MULTICAST flag): the ten
-    // participants of the separate processes must find each other by unicast on 127.0.0.1.
-    let ns = NetNs(format!("turbine_test_{}", std::process::id()));
-    let add = Command::new("ip")
-        .args(["netns", "add", &ns.0])
-        .status()
-        .unwrap();
-    assert!(
-        add.success(),
-        "`ip netns add` failed (the tests run as root with iproute2)"
-    );
-    let up = Command::new("ip")
-        .args(["netns", "exec", &ns.0, "ip", "link", "set", "lo", "up"])
-        .status()
-        .unwrap();
-    assert!(up.success());
-    let links = Command::new("ip")
-        .args(["netns", "exec", &ns.0, "ip", "-o", "link"])
-        .output()
-        .unwrap();
-    let links = stdout(&links);
-    assert_eq!(links.lines().count(), 1, "{links}");
-    assert!(!links.contains("MULTICAST"), "{links}");
-
-    let rows = 500;
-    let expected = in_process(rows, &[]);
-    let run = |composition: &str| {
-        let dir = tempfile::tempdir().unwrap();
-        let report = dir.path().join("report.json");
-        let child = Command::new("ip")
-            .args(["netns", "exec", &ns.0])
-            .arg(bin_dir().join("turbine"))
-            .arg("launch")
-            .arg(launch_file("paper_study.launch.yaml"))
-            .arg(format!("max_samples:={rows}"))
-            .arg(format!("composition:={composition}"))
-            .arg(format!("report:={}", report.display()))
-            .env("ROS_DOMAIN_ID", "80")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut guard = KillOnDrop(child);
-        wait_success(&mut guard.0, Duration::from_secs(120), "finished in time");
-        let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-        check_execution(&r, 4, "graph");
-        assert_results_match(&r, &expected, 1e-9);
-    };
-    // Ten processes: unicast on 127.0.0.1 between participants.
-    run("false");
-    // Composed, a reader gets what a writer of its own participant publishes only by
-    // multicast (RustDDS 0.15.1 has no in-process path and sends to loopback only for peers it
-    // has heard from over it): with MULTICAST on `lo`, as the containers need.
-    let mc = Command::new("ip")
-        .args([
-            "netns",
-            "exec",
-            &ns.0,
-            "ip",
-            "link",
-            "set",
-            "lo",
-            "multicast",
-            "on",
-        ])
-        .status()
-        .unwrap();
-    assert!(mc.success());
-    run("true");
 }

@@ -28,6 +28,7 @@ use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use turbine_ros::discovery::Discovery;
 use turbine_ros::launch::{Executable, LaunchPlan, ProcessSpec, load, parse_launch_args};
 
 use crate::live::{Progress, ProgressEvent, progress_line, watch_study_progress};
@@ -161,18 +162,23 @@ impl ProgressDisplay {
     }
 }
 
+/// Whether the progress is shown (then this process joins the domain as one more participant).
+fn progress_shown(options: &Options) -> bool {
+    use std::io::IsTerminal;
+    !options.quiet
+        && match options.progress {
+            ProgressMode::Auto => std::io::stderr().is_terminal(),
+            ProgressMode::Always => true,
+            ProgressMode::Never => false,
+        }
+}
+
 /// Starts the progress display if it is to be shown: returns the console to print through and
 /// the latest progress line (for the end of the run).
 fn start_progress(options: &Options) -> (Console, Option<Arc<std::sync::Mutex<Option<String>>>>) {
     use std::io::IsTerminal;
     let terminal = std::io::stderr().is_terminal();
-    let shown = !options.quiet
-        && match options.progress {
-            ProgressMode::Auto => terminal,
-            ProgressMode::Always => true,
-            ProgressMode::Never => false,
-        };
-    if !shown {
+    if !progress_shown(options) {
         return (Console::default(), None);
     }
     let bar = terminal.then(|| {
@@ -432,6 +438,12 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
         }
         return Ok(());
     }
+    // Refuse a plan whose participants could not all meet, before anything starts.
+    let participants = plan.processes.len() + usize::from(progress_shown(options));
+    let containers = plan.processes.iter().filter(|p| p.is_container()).count();
+    Discovery::from_env()
+        .and_then(|d| d.check_participants(participants, containers))
+        .with_context(|| format!("{}", file.display()))?;
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupted.clone();

@@ -1,6 +1,7 @@
 //! ROS 2 conventions that ros2-client does not provide, implemented once for all nodes:
 //!
 //! - [`args`]: `--ros-args` (`-r`, `-p`, `--params-file`, `__node`, `__ns`, log flags);
+//! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_STATIC_PEERS`, `ROS_LOCALHOST_ONLY`;
 //! - [`names`]: name expansion and remapping;
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
@@ -13,6 +14,7 @@
 //! `ros_discovery_info`.
 
 pub mod args;
+pub mod discovery;
 pub mod graph;
 pub mod launch;
 pub mod names;

@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use ros2_client::dds::{Context, ContextOptions, Node, Publisher, RosoutRaw, Subscription};
+use ros2_client::dds::{Context, Node, Publisher, RosoutRaw, Subscription};
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::ParameterValue as RosParamValue;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
@@ -16,6 +16,7 @@ use turbine_core::params::{ParamError, ParamValue, Parameters};
 use turbine_interfaces::RosMessage;
 
 use crate::args::{ArgsError, RosArgs};
+use crate::discovery::{Discovery, DiscoveryError};
 use crate::names::NodeIdentity;
 
 pub use ros2_client::qos;
@@ -44,6 +45,9 @@ pub enum NodeError {
     /// `ROS_DOMAIN_ID` is not a domain.
     #[error("ROS_DOMAIN_ID=`{0}`: must be an integer from 0 to 232")]
     Domain(String),
+    /// The discovery environment is wrong.
+    #[error(transparent)]
+    Discovery(#[from] DiscoveryError),
     /// DDS refused.
     #[error("DDS: {0}")]
     Dds(String),
@@ -86,11 +90,14 @@ pub fn domain_id_from_env() -> Result<u16, NodeError> {
     }
 }
 
-/// A DDS participant of its own on `ROS_DOMAIN_ID`, as the ros2-client Context of one process.
+/// A DDS participant of its own on `ROS_DOMAIN_ID`, with the discovery range of the
+/// environment ([`Discovery::from_env`]), as the ros2-client Context of one process.
 pub fn own_context() -> Result<Context, NodeError> {
     let domain = domain_id_from_env()?;
-    Context::with_options(ContextOptions::new().domain_id(domain))
-        .map_err(|e| NodeError::Dds(format!("{e:?}")))
+    let participant = Discovery::from_env()?
+        .participant(domain)
+        .map_err(NodeError::Dds)?;
+    Context::from_domain_participant(participant).map_err(|e| NodeError::Dds(format!("{e:?}")))
 }
 
 /// Applies parameters files and `-p` rules to the parameter sets, in the order rcl does

@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use ros2_client::dds::rustdds::{DomainParticipant, RTPSEntity};
-use ros2_client::dds::{Context, ContextOptions, Node, Subscription};
+use ros2_client::dds::{Context, Node, Subscription};
 use ros2_client::parameters::ParameterValue;
 use ros2_client::qos;
 use ros2_client::rcl_interfaces::{
@@ -18,7 +18,7 @@ use crate::graph::{
     self, NodeGraph, Offered, ParticipantEntitiesInfo, ROS_DISCOVERY_TOPIC, ROS_DISCOVERY_TYPE,
     TopicInfo,
 };
-use crate::node::{NodeError, domain_id_from_env};
+use crate::node::NodeError;
 
 /// A short-lived tool node on `ROS_DOMAIN_ID` (one DDS participant). Name it with a leading `_`
 /// to keep it out of `ros2 node list` (as the ROS tools' own `_ros2cli_…` nodes).
@@ -34,8 +34,7 @@ fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
 impl ToolNode {
     /// Starts a node named `name` (in `/`), its spinner on the current tokio runtime.
     pub fn start(name: &str) -> Result<Self, NodeError> {
-        let context = Context::with_options(ContextOptions::new().domain_id(domain_id_from_env()?))
-            .map_err(dds("context"))?;
+        let context = crate::node::own_context()?;
         let node_name = NodeName::new("/", &format!("{name}_{}", std::process::id()))
             .map_err(dds("node name"))?;
         let mut node = context
