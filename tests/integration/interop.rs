@@ -756,9 +756,9 @@ fn cyclone_repeats_a_wind_sample() {
 /// writer gid, every writer the peer discovered on its topics (and `rosout`) listed among them;
 /// each must log its start line at INFO (20) as logger `t.<name>`; each must leave the graph at
 /// the end. The nodes start one at a time, the accountant first and the replay last, each once
-/// the peer has its start line: nothing flows before the replay exists, so the start line is
-/// still the newest entry of the node's `/rosout` history (ros2-client's rosout writer keeps
-/// KEEP_LAST 1, not rcl's 1000) whenever Cyclone matches it.
+/// the peer has its start line: nothing flows before the replay exists, and the node's
+/// `/rosout` writer keeps rcl's history (KEEP_LAST 1000), so Cyclone gets the start line
+/// whenever it matches.
 #[test]
 fn cyclone_sees_the_ros_graph() {
     let started = Instant::now();

@@ -540,6 +540,54 @@ fn live_launch_shows_the_progress() {
     assert!(out.contains("[launch] all 6 processes finished"), "{out}");
 }
 
+/// `/rosout` keeps rcl's history (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1000): an echo that joins
+/// after a node has logged two lines gets both, in order, also after another reader has
+/// acknowledged them (ros2-client's own writer then kept only the last one).
+#[test]
+fn a_late_rosout_echo_sees_the_history() {
+    const DOMAIN: u16 = 85;
+    let bag = tempfile::tempdir().unwrap();
+    // With `record`, the plant logs where it records and then that it is ready; then it waits.
+    let plant = command("generator_plant")
+        .args(["--ros-args", "-p"])
+        .arg(format!("record:={}", bag.path().join("bag").display()))
+        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut plant = Interrupt(plant);
+    let (tx, rx) = mpsc::channel();
+    forward_lines(plant.0.stderr.take().unwrap(), tx);
+    let deadline = Instant::now() + DISCOVERY_TIMEOUT;
+    let mut seen = Vec::new();
+    while !seen.iter().any(|l: &String| l.contains("plant ready")) {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(l) => seen.push(l),
+            Err(_) => panic!("the plant did not start: {seen:?}"),
+        }
+    }
+    // Twice: RustDDS keeps what no reader has acknowledged whatever the depth, so only an echo
+    // after a first one that acknowledged both lines shows the depth the writer keeps.
+    for _ in 0..2 {
+        let out = tool_ok(
+            DOMAIN,
+            &["echo", "/rosout", "--count", "2", "--timeout", "5"],
+        );
+        let docs = yaml_docs(&out);
+        let msgs: Vec<&str> = docs.iter().map(|d| get(d, "msg")).collect();
+        assert_eq!(msgs.len(), 2, "{out}");
+        assert!(msgs[0].contains("recorded into"), "{out}");
+        assert!(msgs[1].contains("plant ready"), "{out}");
+        assert!(
+            docs.iter().all(|d| get(d, "name") == "generator_plant"),
+            "{out}"
+        );
+    }
+}
+
 /// Bad input: clear messages and exit codes (clap's 2 for bad arguments, 1 otherwise).
 #[test]
 fn live_tools_refuse_bad_input() {

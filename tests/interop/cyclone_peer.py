@@ -72,8 +72,8 @@ Cyclone details that matter here (cyclonedds 11.0.1):
 
 What ros2-client 0.12.1 does differently from rcl/rmw (seen with graph, tolerated here because
 `ros2 node list`/`ros2 topic echo /rosout` accept it):
-* its /rosout writer is KEEP_LAST 1 (rcl: 1000, lifespan 10 s as rcl): a reader that joins late
-  gets only a node's newest log entry, not its start line;
+* its own /rosout writer is KEEP_LAST 1 (rcl: 1000, lifespan 10 s); our nodes replace it with
+  one of rcl's QoS (turbine_ros::node::rosout_qos), so a late reader gets the start line too;
 * a node's writer_gid_seq also lists the participant's ros_discovery_info writer (a topic
   without the `rt/` prefix, which the ROS tools do not show as a ROS topic);
 * at exit the final, empty ros_discovery_info is sometimes not delivered: the node then leaves

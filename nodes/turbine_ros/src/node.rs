@@ -160,6 +160,34 @@ pub fn data_qos(depth: usize) -> QosProfile {
         .history(qos::History::KeepLast { depth })
 }
 
+/// `/rosout` with rcl's QoS (`rcl_qos_profile_rosout_default`): RELIABLE, TRANSIENT_LOCAL,
+/// KEEP_LAST 1000, lifespan 10 s, so that a late `ros2 topic echo /rosout` sees the history
+/// (ros2-client's own writer keeps only the last message).
+pub fn rosout_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(qos::WhenFull::DEFAULT)
+        .durability(qos::Durability::TransientLocal)
+        .history(qos::History::KeepLast { depth: 1000 })
+        .lifespan(Some(Duration::from_secs(10)))
+}
+
+/// A node's `/rosout` writer (none with `--disable-rosout-logs`), made here with
+/// [`rosout_qos`] rather than by ros2-client.
+#[derive(Clone)]
+pub struct RosoutWriter {
+    writer: std::sync::Arc<Option<Publisher<ros2_client::log::Log>>>,
+    base_name: String,
+}
+
+impl RosoutRaw for RosoutWriter {
+    fn rosout_writer(&self) -> std::sync::Arc<Option<Publisher<ros2_client::log::Log>>> {
+        self.writer.clone()
+    }
+    fn base_name(&self) -> &str {
+        &self.base_name
+    }
+}
+
 /// QoS for latched status topics: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1.
 pub fn latched_qos() -> QosProfile {
     QosProfile::publisher_default()
@@ -184,7 +212,7 @@ pub struct NodeHost {
     context: Option<Context>,
     /// The container's stop request (Ctrl-C, SIGTERM or another node's failure).
     stop: Option<tokio::sync::watch::Receiver<bool>>,
-    fatal: std::sync::OnceLock<(ros2_client::dds::NodeLoggingHandle, String)>,
+    fatal: std::sync::OnceLock<(RosoutWriter, String)>,
 }
 
 impl NodeHost {
@@ -221,9 +249,7 @@ impl NodeHost {
         sets: &mut [&mut dyn Parameters],
     ) -> Result<RosNode, NodeError> {
         let node = RosNode::start_on(self.context.as_ref(), default_name, args, sets)?;
-        let _ = self
-            .fatal
-            .set((node.node.logging_handle(), node.logger.clone()));
+        let _ = self.fatal.set((node.rosout.clone(), node.logger.clone()));
         Ok(node)
     }
 
@@ -302,6 +328,7 @@ impl Interruption {
 /// A running ROS 2 node.
 pub struct RosNode {
     node: Node,
+    rosout: RosoutWriter,
     /// Logger name (`ns.name`), for `/rosout` and stderr.
     logger: String,
     /// Latest `/clock` [ns since the epoch] when `use_sim_time` is on.
@@ -362,7 +389,8 @@ impl RosNode {
                 declared.push((d.name.to_string(), to_ros_value(&d.value)));
             }
         }
-        let mut options = NodeOptions::new().enable_rosout(!args.rosout_disabled);
+        // `/rosout` is ours (rcl's QoS), not ros2-client's.
+        let mut options = NodeOptions::new().enable_rosout(false);
         for (name, value) in &declared {
             options = options.declare_parameter(name, value.clone());
         }
@@ -382,6 +410,19 @@ impl RosNode {
         let mut node = context
             .new_node(name, options)
             .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
+        let writer = if args.rosout_disabled {
+            None
+        } else {
+            let topic = context.get_rosout_topic();
+            Some(
+                node.create_publisher(&topic, Some(rosout_qos()))
+                    .map_err(|e| NodeError::Dds(format!("/rosout writer: {e:?}")))?,
+            )
+        };
+        let rosout = RosoutWriter {
+            writer: std::sync::Arc::new(writer),
+            base_name: identity.name.clone(),
+        };
         let spinner = node
             .spinner()
             .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
@@ -392,6 +433,7 @@ impl RosNode {
         });
         let mut ros_node = RosNode {
             node,
+            rosout,
             logger: identity.logger_name(),
             sim_time: None,
             identity,
@@ -509,7 +551,7 @@ impl RosNode {
         let stamp = ros2_client::builtin_interfaces::Time::from_nanos(
             t.sec as i64 * 1_000_000_000 + t.nanosec as i64,
         );
-        self.node.rosout_raw(
+        self.rosout.rosout_raw(
             stamp,
             level,
             &self.logger,
