@@ -98,6 +98,24 @@ pub fn lines_of(child: &mut std::process::Child) -> std::sync::mpsc::Receiver<St
     rx
 }
 
+/// Moves lines from `rx` into `seen` until one contains `what`; panics after `timeout` showing
+/// what came.
+pub fn wait_for_line(
+    rx: &std::sync::mpsc::Receiver<String>,
+    seen: &mut Vec<String>,
+    what: &str,
+    timeout: std::time::Duration,
+) {
+    let deadline = std::time::Instant::now() + timeout;
+    while !seen.iter().any(|l| l.contains(what)) {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(l) => seen.push(l),
+            Err(_) => panic!("no line with `{what}` within {timeout:?}: {seen:#?}"),
+        }
+    }
+}
+
 /// Waits (at most `timeout`; `what` names the wait if it runs out) for a child whose stderr is
 /// piped, asserts that it succeeded and returns its stderr.
 pub fn wait_success(

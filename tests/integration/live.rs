@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use turbine_tests::{
     command, data_file, drain_output, forward_lines, launch_file, python, stderr, stdout,
-    wait_timeout, workspace_root,
+    wait_for_line, wait_timeout, workspace_root,
 };
 
 /// How long the nodes get to appear in discovery.
@@ -560,15 +560,8 @@ fn a_late_rosout_echo_sees_the_history() {
     let mut plant = Interrupt(plant);
     let (tx, rx) = mpsc::channel();
     forward_lines(plant.0.stderr.take().unwrap(), tx);
-    let deadline = Instant::now() + DISCOVERY_TIMEOUT;
     let mut seen = Vec::new();
-    while !seen.iter().any(|l: &String| l.contains("plant ready")) {
-        let left = deadline.saturating_duration_since(Instant::now());
-        match rx.recv_timeout(left) {
-            Ok(l) => seen.push(l),
-            Err(_) => panic!("the plant did not start: {seen:?}"),
-        }
-    }
+    wait_for_line(&rx, &mut seen, "plant ready", DISCOVERY_TIMEOUT);
     // Twice: RustDDS keeps what no reader has acknowledged whatever the depth, so only an echo
     // after a first one that acknowledged both lines shows the depth the writer keeps.
     for _ in 0..2 {

@@ -7,6 +7,7 @@ mod containers;
 mod discovery;
 mod faults;
 mod foxglove;
+mod hostile;
 mod interop;
 mod live;
 mod nodes;

@@ -58,6 +58,8 @@ Usage (the venv comes from scripts/setup-test-deps; tests/integration/interop.rs
       --csv WIND.csv --samples 300 --window 16      # with controller, plant and accountant
   ROS_DOMAIN_ID=42 target/pyenv/bin/python tests/interop/cyclone_peer.py replay \
       --csv WIND.csv --samples 100 --drop 40        # they must stop on sample 41
+  ROS_DOMAIN_ID=42 target/pyenv/bin/python tests/interop/cyclone_peer.py garbage \
+      --ns /turbine --rate 50 --timeout 30          # undecodable samples the nodes must drop
   ROS_DOMAIN_ID=42 target/pyenv/bin/python tests/interop/cyclone_peer.py graph --until-left
 
 Cyclone details that matter here (cyclonedds 11.0.1):
@@ -1260,10 +1262,63 @@ def replay(args, reg: TypeRegistry) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# garbage
+
+# Layouts published under our type names that cannot decode as them, one per hostile topic:
+# a string length beyond the sample (the header's frame_id), a sample cut short, and another
+# struct altogether (three doubles: the "header" then claims an absurd frame_id length).
+GARBAGE = {
+    "wind": ("absurd_length", {"sec": "int32", "nanosec": "uint32", "frame_id_length": "uint32"},
+             lambda i: {"sec": i, "nanosec": 0, "frame_id_length": 0xFFFFFF00}),
+    "generator_state": ("truncated", {"b": "uint8"}, lambda i: {"b": i % 256}),
+    "torque_command": ("wrong_layout", {"x": "float64", "y": "float64", "z": "float64"},
+                       lambda i: {"x": -1e300, "y": float(i), "z": 7.5}),
+}
+
+
+def garbage(args, reg: TypeRegistry) -> int:
+    """Publishes undecodable samples under our type names at --rate Hz on each topic of
+    --topics (in --ns) until --timeout; a foreign participant nobody in the study knows."""
+    from cyclonedds.idl import make_idl_struct
+    import cyclonedds.idl.types as T
+    dds = Dds(args)
+    names = topic_names(args.ns)
+    writers = []
+    for topic in [t for t in args.topics.split(",") if t]:
+        if topic not in GARBAGE:
+            raise SetupError(f"--topics: no garbage for `{topic}` (known: {', '.join(GARBAGE)})")
+        kind, fields, value = GARBAGE[topic]
+        type_name = reg.dds_type_name(TOPICS[topic][0])
+        cls = make_idl_struct(f"Garbage_{topic}", type_name,
+                              {k: getattr(T, v) for k, v in fields.items()})
+        _, durability, depth = TOPICS[topic]
+        writers.append((topic, kind, cls, value, dds.writer(names[topic], cls, durability, depth)))
+    emit("EVENT ready")
+    sent = Counter()
+    period = 1.0 / args.rate
+    start = time.monotonic()
+    nxt = start
+    i = 0
+    while time.monotonic() - start < args.timeout:
+        for topic, kind, cls, value, w in writers:
+            w.write(cls(**value(i)))
+            sent[topic] += 1
+        i += 1
+        dds.poll_matches()
+        nxt += period
+        time.sleep(max(0.0, nxt - time.monotonic()))
+    summary = {"mode": "garbage", "sent": dict(sent), "rate_hz": args.rate,
+               "kinds": {t: GARBAGE[t][0] for t in sent}, "matched": dds.describe_matches(),
+               "errors": dds.problems}
+    emit("SUMMARY " + json.dumps(summary, sort_keys=True))
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
 
 def main(argv: Optional[List[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("mode", choices=["observe", "replay", "graph", "types"])
+    p.add_argument("mode", choices=["observe", "replay", "graph", "garbage", "types"])
     p.add_argument("--csv", default=str(REPO / "data" / "la_haute_borne_R80711_2014_10min.csv"),
                    help="wind file (the one the nodes replay, or the one to replay)")
     p.add_argument("--samples", type=int, default=0, help="first N rows (0: all), = max_samples")
@@ -1289,6 +1344,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                    help="graph: Gid bytes in ros_discovery_info (16 from Iron on, 24 up to Humble)")
     p.add_argument("--until-left", action="store_true",
                    help="graph: once all nodes are seen, wait until they withdraw from the graph")
+    p.add_argument("--topics", default="wind,generator_state,torque_command",
+                   help="garbage: the topics (in --ns) to publish undecodable samples on")
+    p.add_argument("--rate", type=float, default=50.0, help="garbage: samples per second per topic")
     p.add_argument("--summary", help="also write the summary JSON here")
     p.add_argument("--cyclone-config", default="loopback", choices=["loopback", "default"],
                    help="loopback (unless CYCLONEDDS_URI is set) or Cyclone's own default")
@@ -1306,7 +1364,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                 for k, v in reg.constants(t).items():
                     print(f"    const {k} = {v!r}")
             return 0
-        return {"observe": observe, "replay": replay, "graph": graph}[args.mode](args, reg)
+        modes = {"observe": observe, "replay": replay, "graph": graph, "garbage": garbage}
+        return modes[args.mode](args, reg)
     except SetupError as e:
         log(f"error: {e}")
         return 2

@@ -314,6 +314,7 @@ impl RecordedRun {
             reference: source.as_str().into(),
             wall_s: self.recorded_s,
             time_coverage: 1.0,
+            undecodable: Vec::new(),
         });
         Ok(report)
     }

@@ -55,6 +55,10 @@ pub mod topics {
     }
 }
 
+/// How long a node that fails on a sample out of sequence looks in `ros_discovery_info` for the
+/// node of the writer that sent it, to name it.
+pub const WRITER_LOOKUP: std::time::Duration = std::time::Duration::from_millis(1500);
+
 /// Samples the replay may publish ahead of the slowest turbine's accountant (flow control; well
 /// below RustDDS's 64-sample reader cache).
 pub const MAX_WINDOW: i64 = 24;
@@ -144,6 +148,20 @@ pub fn step_qos() -> ros2_client::QosProfile {
 /// Energy per sample: as the wind samples, so none is lost to a late accountant.
 pub fn energy_qos() -> ros2_client::QosProfile {
     wind_qos()
+}
+
+/// Samples a data reader keeps (RustDDS's topic cache holds this many of all writers together,
+/// at least 64): far more than the writers' history and the window, so that a burst of foreign
+/// samples (a hostile writer's TRANSIENT_LOCAL history, undecodable samples at 50 Hz) cannot
+/// push the study's samples out before they are taken.
+pub const READER_DEPTH: usize = 1024;
+
+/// The QoS of a reader of a data topic whose writers use `writer` (history takes no part in
+/// matching).
+pub fn reader_qos(writer: ros2_client::QosProfile) -> ros2_client::QosProfile {
+    writer.history(ros2_client::qos::History::KeepLast {
+        depth: READER_DEPTH,
+    })
 }
 
 /// Regime code in messages.

@@ -316,6 +316,14 @@ impl NodeGraph {
         self.participants.retain(|g, _| alive.contains(g));
     }
 
+    /// The node (fully qualified) that announces `writer` among its writers.
+    pub fn writer_node(&self, writer: &Gid) -> Option<String> {
+        self.nodes()
+            .into_iter()
+            .find(|(_, n)| n.writer_gid_seq.contains(writer))
+            .map(|(_, n)| n.fully_qualified_name())
+    }
+
     /// The participants heard from.
     pub fn participants(&self) -> BTreeSet<Gid> {
         self.participants.keys().copied().collect()

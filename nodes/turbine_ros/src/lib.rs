@@ -2,6 +2,7 @@
 //!
 //! - [`args`]: `--ros-args` (`-r`, `-p`, `--params-file`, `__node`, `__ns`, log flags);
 //! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_STATIC_PEERS`, `ROS_LOCALHOST_ONLY`;
+//! - [`inbound`]: subscriptions that drop (and count) samples that do not decode;
 //! - [`names`]: name expansion and remapping;
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
@@ -16,6 +17,7 @@
 pub mod args;
 pub mod discovery;
 pub mod graph;
+pub mod inbound;
 pub mod launch;
 pub mod names;
 pub mod node;

@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use ros2_client::dds::{Context, Node, Publisher, RosoutRaw, Subscription};
+use ros2_client::dds::{Context, Node, Publisher, RosoutRaw};
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::ParameterValue as RosParamValue;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
@@ -17,7 +17,9 @@ use turbine_interfaces::RosMessage;
 
 use crate::args::{ArgsError, RosArgs};
 use crate::discovery::{Discovery, DiscoveryError};
+use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
 use crate::names::NodeIdentity;
+use turbine_interfaces::DiagnosticArray;
 
 pub use ros2_client::qos;
 
@@ -188,6 +190,51 @@ impl RosoutRaw for RosoutWriter {
     }
 }
 
+/// A node's logger: `/rosout` (stamped with the node's ROS time) and stderr, as rcl logs.
+#[derive(Clone)]
+pub struct Logger {
+    rosout: RosoutWriter,
+    /// Logger name (`ns.name`).
+    name: String,
+    /// `--disable-stdout-logs`.
+    quiet_stdout: bool,
+    /// Latest `/clock` [ns since the epoch] when `use_sim_time` is on.
+    sim_time: Option<std::sync::Arc<std::sync::atomic::AtomicI64>>,
+}
+
+impl Logger {
+    /// ROS time [s]: the latest `/clock` with `use_sim_time` (0 before the first), else the
+    /// system clock.
+    pub fn now(&self) -> f64 {
+        match &self.sim_time {
+            Some(t) => t.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
+            None => std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64()),
+        }
+    }
+
+    /// Logs `message` at `level` from `file:line`.
+    pub fn log(&self, level: LogLevel, message: &str, file: &str, line: u32) {
+        let t = turbine_interfaces::Time::from_secs_f64(self.now());
+        let stamp = ros2_client::builtin_interfaces::Time::from_nanos(
+            t.sec as i64 * 1_000_000_000 + t.nanosec as i64,
+        );
+        self.rosout
+            .rosout_raw(stamp, level, &self.name, message, file, "", line);
+        if !self.quiet_stdout {
+            let tag = match level {
+                LogLevel::Fatal => "FATAL",
+                LogLevel::Error => "ERROR",
+                LogLevel::Warn => "WARN",
+                LogLevel::Info => "INFO",
+                LogLevel::Debug => "DEBUG",
+            };
+            eprintln!("[{tag}] [{}]: {message}", self.name);
+        }
+    }
+}
+
 /// QoS for latched status topics: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1.
 pub fn latched_qos() -> QosProfile {
     QosProfile::publisher_default()
@@ -212,7 +259,7 @@ pub struct NodeHost {
     context: Option<Context>,
     /// The container's stop request (Ctrl-C, SIGTERM or another node's failure).
     stop: Option<tokio::sync::watch::Receiver<bool>>,
-    fatal: std::sync::OnceLock<(RosoutWriter, String)>,
+    fatal: std::sync::OnceLock<Logger>,
 }
 
 impl NodeHost {
@@ -249,18 +296,18 @@ impl NodeHost {
         sets: &mut [&mut dyn Parameters],
     ) -> Result<RosNode, NodeError> {
         let node = RosNode::start_on(self.context.as_ref(), default_name, args, sets)?;
-        let _ = self.fatal.set((node.rosout.clone(), node.logger.clone()));
+        let _ = self.fatal.set(node.logger.clone());
         Ok(node)
     }
 
     /// Logs a fatal error on `/rosout` from the node this host started (if any), so that a user
     /// watching `/rosout` sees why the node stops; stderr is the caller's business.
     pub fn log_fatal(&self, message: &str) {
-        if let Some((handle, logger)) = self.fatal.get() {
-            handle.rosout_raw(
+        if let Some(logger) = self.fatal.get() {
+            logger.rosout.rosout_raw(
                 ros2_client::builtin_interfaces::Time::from_nanos(0),
                 LogLevel::Fatal,
-                logger,
+                &logger.name,
                 message,
                 file!(),
                 "",
@@ -328,14 +375,11 @@ impl Interruption {
 /// A running ROS 2 node.
 pub struct RosNode {
     node: Node,
-    rosout: RosoutWriter,
-    /// Logger name (`ns.name`), for `/rosout` and stderr.
-    logger: String,
-    /// Latest `/clock` [ns since the epoch] when `use_sim_time` is on.
-    sim_time: Option<std::sync::Arc<std::sync::atomic::AtomicI64>>,
+    logger: Logger,
+    /// Where undecodable samples are counted (set once the node exists).
+    input: Option<std::sync::Arc<InputGuard>>,
     identity: NodeIdentity,
     args: RosArgs,
-    quiet_stdout: bool,
     _context: Context,
 }
 
@@ -431,18 +475,32 @@ impl RosNode {
                 eprintln!("node spinner stopped: {e:?}");
             }
         });
+        let logger = Logger {
+            rosout,
+            name: identity.logger_name(),
+            quiet_stdout: args.stdout_disabled,
+            sim_time: standard
+                .use_sim_time
+                .then(|| std::sync::Arc::new(std::sync::atomic::AtomicI64::new(0))),
+        };
         let mut ros_node = RosNode {
             node,
-            rosout,
-            logger: identity.logger_name(),
-            sim_time: None,
+            logger,
+            input: None,
             identity,
-            quiet_stdout: args.stdout_disabled,
             args,
             _context: context,
         };
-        if standard.use_sim_time {
-            ros_node.follow_clock()?;
+        let counts_pub =
+            ros_node.publisher::<DiagnosticArray>(UNDECODABLE_TOPIC, &undecodable_qos())?;
+        ros_node.input = Some(std::sync::Arc::new(InputGuard::new(
+            ros_node.logger.clone(),
+            ros_node.identity.fully_qualified(),
+            ros_node.identity.namespace.clone(),
+            counts_pub,
+        )));
+        if let Some(now) = ros_node.logger.sim_time.clone() {
+            ros_node.follow_clock(now)?;
         }
         Ok(ros_node)
     }
@@ -450,14 +508,15 @@ impl RosNode {
     /// Subscribes `/clock` as `rosgraph_msgs/msg/Clock` (ros2-client's own sim-time reader
     /// expects `builtin_interfaces/msg/Time` there, which standard publishers do not send) and
     /// keeps the latest value as this node's ROS time.
-    fn follow_clock(&mut self) -> Result<(), NodeError> {
+    fn follow_clock(
+        &mut self,
+        now: std::sync::Arc<std::sync::atomic::AtomicI64>,
+    ) -> Result<(), NodeError> {
         use futures::StreamExt;
         let qos = QosProfile::publisher_default()
             .reliability_best_effort()
             .history(qos::History::KeepLast { depth: 1 });
         let sub = self.subscription::<turbine_interfaces::Clock>("/clock", &qos)?;
-        let now = std::sync::Arc::new(std::sync::atomic::AtomicI64::new(0));
-        self.sim_time = Some(now.clone());
         tokio::spawn(async move {
             let mut clock = Box::pin(sub.async_stream());
             while let Some(m) = clock.next().await {
@@ -473,12 +532,60 @@ impl RosNode {
     /// ROS time [s]: the latest `/clock` with `use_sim_time` (0 before the first), else the
     /// system clock.
     pub fn now(&self) -> f64 {
-        match &self.sim_time {
-            Some(t) => t.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
-            None => std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0.0, |d| d.as_secs_f64()),
+        self.logger.now()
+    }
+
+    /// Says which writer sent a sample, for an error about it: `writer 0110…c1 of node
+    /// /turbine/wind_replay` when a node announces it in `ros_discovery_info` (read for at most
+    /// `wait`), else `writer 0110…c1, which no ROS node announces`.
+    pub async fn describe_writer(&mut self, writer: ros2_client::Gid, wait: Duration) -> String {
+        use futures::StreamExt;
+        let hex: String = writer
+            .as_bytes()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        let q = QosProfile::publisher_default()
+            .reliability_reliable(qos::WhenFull::DEFAULT)
+            .durability(qos::Durability::TransientLocal)
+            .history(qos::History::KeepAll);
+        let (name, ty) = (
+            crate::graph::ROS_DISCOVERY_TOPIC,
+            crate::graph::ROS_DISCOVERY_TYPE,
+        );
+        let sub = self
+            ._context
+            .create_topic(name.to_string(), MessageTypeName::new(ty.0, ty.1), &q)
+            .ok()
+            .and_then(|t| {
+                self.node
+                    .create_subscription::<crate::graph::ParticipantEntitiesInfo>(&t, Some(q))
+                    .ok()
+            });
+        let mut graph = crate::graph::NodeGraph::default();
+        if let Some(sub) = sub {
+            let mut infos = Box::pin(sub.async_stream());
+            let _ = tokio::time::timeout(wait, async {
+                while let Some(m) = infos.next().await {
+                    if let Ok((info, _)) = m {
+                        graph.update(info);
+                        if graph.writer_node(&writer).is_some() {
+                            break;
+                        }
+                    }
+                }
+            })
+            .await;
         }
+        match graph.writer_node(&writer) {
+            Some(node) => format!("writer {hex} of node {node}"),
+            None => format!("writer {hex}, which no ROS node announces"),
+        }
+    }
+
+    /// The samples this node dropped because they did not decode, per (resolved) topic.
+    pub fn undecodable(&self) -> Vec<(String, u64)> {
+        self.input.as_ref().map(|g| g.counts()).unwrap_or_default()
     }
 
     /// The node's name and namespace.
@@ -531,45 +638,27 @@ impl RosNode {
             .map_err(|e| NodeError::Dds(format!("publisher `{topic}`: {e:?}")))
     }
 
-    /// A subscription on `topic` (resolved and remapped).
+    /// A subscription on `topic` (resolved and remapped) whose streams drop the samples that do
+    /// not decode, counted by the node's [`InputGuard`].
     pub fn subscription<M: RosMessage>(
         &mut self,
         topic: &str,
         qos: &QosProfile,
-    ) -> Result<Subscription<M>, NodeError> {
+    ) -> Result<Inbound<M>, NodeError> {
         let t = self.topic::<M>(topic, qos)?;
-        self.node
+        let sub = self
+            .node
             .create_subscription(&t, Some(qos.clone()))
-            .map_err(|e| NodeError::Dds(format!("subscription `{topic}`: {e:?}")))
+            .map_err(|e| NodeError::Dds(format!("subscription `{topic}`: {e:?}")))?;
+        Ok(Inbound::new(sub, self.resolve(topic), self.input.clone()))
     }
 
     /// Logs to `/rosout` (logger `ns.name`, with the caller's file and line) and to stderr.
     #[track_caller]
     pub fn log(&self, level: LogLevel, message: &str) {
         let caller = std::panic::Location::caller();
-        let t = turbine_interfaces::Time::from_secs_f64(self.now());
-        let stamp = ros2_client::builtin_interfaces::Time::from_nanos(
-            t.sec as i64 * 1_000_000_000 + t.nanosec as i64,
-        );
-        self.rosout.rosout_raw(
-            stamp,
-            level,
-            &self.logger,
-            message,
-            caller.file(),
-            "",
-            caller.line(),
-        );
-        if !self.quiet_stdout {
-            let tag = match level {
-                LogLevel::Fatal => "FATAL",
-                LogLevel::Error => "ERROR",
-                LogLevel::Warn => "WARN",
-                LogLevel::Info => "INFO",
-                LogLevel::Debug => "DEBUG",
-            };
-            eprintln!("[{tag}] [{}]: {message}", self.logger);
-        }
+        self.logger
+            .log(level, message, caller.file(), caller.line());
     }
 
     /// Logs at INFO.

@@ -352,6 +352,21 @@ pub struct Execution {
     /// up with the pace). 1 in lockstep.
     #[serde(default = "one")]
     pub time_coverage: f64,
+    /// Samples from the network that did not decode and were dropped, per node and topic, as
+    /// the nodes had reported them when the report was written (none: absent).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undecodable: Vec<UndecodableInput>,
+}
+
+/// A count of dropped undecodable samples: see [`Execution::undecodable`].
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UndecodableInput {
+    /// The node that dropped them (fully qualified).
+    pub node: String,
+    /// The topic they came on.
+    pub topic: String,
+    /// How many.
+    pub samples: u64,
 }
 
 fn one() -> f64 {

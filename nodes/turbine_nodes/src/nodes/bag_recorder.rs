@@ -20,8 +20,9 @@ use turbine_core::parameter_struct;
 use turbine_core::{TurbineParams, params::file::to_params_file};
 use turbine_interfaces::cdr::to_cdr;
 use turbine_interfaces::{
-    Clock, EnergyReport, GeneratorState, Header, RecorderProgress, RosMessage, SampleEnergy,
-    StudyProgress, TorqueCommand, WindSample, registry,
+    Clock, DiagnosticArray, EnergyReport, GammaEstimate, GeneratorState, Header, MonitorSample,
+    RecorderProgress, RosMessage, SampleEnergy, StudyProgress, Time, TorqueCommand, WindSample,
+    registry,
 };
 use turbine_ros::graph;
 use turbine_ros::node::{NodeHost, RosNode, data_qos, latched_qos};
@@ -96,6 +97,33 @@ impl Sequenced for TorqueCommand {
     }
 }
 impl Sequenced for Clock {}
+impl Sequenced for GammaEstimate {}
+impl Sequenced for MonitorSample {}
+impl Sequenced for DiagnosticArray {}
+impl Sequenced for Header {}
+impl Sequenced for Time {}
+
+/// Calls `$m!` with every type the recorder can record: each of the registry's
+/// (`turbine_interfaces::registry::KNOWN`, checked by a test).
+macro_rules! recordable_types {
+    ($m:ident) => {
+        $m!(
+            WindSample,
+            GeneratorState,
+            TorqueCommand,
+            SampleEnergy,
+            EnergyReport,
+            StudyProgress,
+            RecorderProgress,
+            GammaEstimate,
+            MonitorSample,
+            DiagnosticArray,
+            Clock,
+            Header,
+            Time
+        )
+    };
+}
 impl Sequenced for StudyProgress {}
 impl Sequenced for EnergyReport {}
 impl Sequenced for RecorderProgress {}
@@ -148,18 +176,14 @@ fn subscribe_by_name(
             })*
         };
     }
-    by_name!(
-        WindSample,
-        GeneratorState,
-        TorqueCommand,
-        SampleEnergy,
-        EnergyReport,
-        StudyProgress,
-        RecorderProgress,
-        Clock
-    );
+    recordable_types!(by_name);
     bail!(
-        "topic {topic}: type {type_name} is unknown to this build (known: turbine_msgs, rosgraph_msgs/msg/Clock)"
+        "topic {topic}: type {type_name} is unknown to this build (known: {})",
+        registry::KNOWN
+            .iter()
+            .map(|t| t.name)
+            .collect::<Vec<_>>()
+            .join(", ")
     )
 }
 
@@ -324,10 +348,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     // Topics whose type must come from discovery (named explicitly, or `all`).
     let mut undiscovered: Vec<String> = Vec::new();
 
-    let reader_qos = |q: &QosProfile| {
-        // Our reader: as reliable/durable as offered, history deep enough for a window.
-        q.clone().history(qos::History::KeepLast { depth: 64 })
-    };
+    // Our reader: as reliable/durable as offered, as deep as the nodes' data readers.
+    let reader_qos = |q: &QosProfile| crate::reader_qos(q.clone());
     let add = |node: &mut RosNode,
                bag: &mut BagWriter,
                recorded: &mut Vec<Recorded>,
@@ -637,4 +659,25 @@ fn sequence_problem(r: &Recorded, pos: (u64, u32)) -> Option<String> {
         Some((ls, _)) => seq == ls + 1,
     };
     (!ok).then(|| format!("{}: message {}/{} after {:?}", r.name, seq, step, r.last))
+}
+
+#[cfg(test)]
+mod recordable_tests {
+    use super::*;
+
+    #[test]
+    fn the_recorder_records_every_type_of_the_registry() {
+        macro_rules! names {
+            ($($t:ty),*) => { vec![$(<$t>::full_name()),*] };
+        }
+        let recordable: Vec<String> = recordable_types!(names);
+        for t in registry::KNOWN {
+            assert!(
+                recordable.iter().any(|r| r == t.name),
+                "{} cannot be recorded",
+                t.name
+            );
+        }
+        assert_eq!(recordable.len(), registry::KNOWN.len());
+    }
 }

@@ -2,10 +2,12 @@
 //! publishes running totals and the flow-control progress; at the end writes the report (the
 //! `turbine study` JSON format) and prints Table II.
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
-use crate::{StudyParams, WindParams, energy_qos, outlive_recorder, recorder_acks, topics};
+use crate::{
+    StudyParams, WindParams, energy_qos, outlive_recorder, reader_qos, recorder_acks, topics,
+};
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use futures::stream::select_all;
@@ -18,9 +20,12 @@ use turbine_core::study::closed_loop::{
     Extensions, attach, ideal_reference, run_extended_study, wind_model_name,
 };
 use turbine_core::study::graph::SampleSummary;
-use turbine_core::study::report::{Execution, Report, ScenarioInfo};
+use turbine_core::study::report::{Execution, Report, ScenarioInfo, UndecodableInput};
 use turbine_core::{Turbine, TurbineParams};
-use turbine_interfaces::{EnergyReport, Header, MonitorSample, SampleEnergy, StudyProgress};
+use turbine_interfaces::{
+    DiagnosticArray, EnergyReport, Header, MonitorSample, SampleEnergy, StudyProgress,
+};
+use turbine_ros::inbound::{UNDECODABLE_TOPIC, counts_of, undecodable_qos};
 use turbine_ros::node::{NodeHost, latched_qos};
 
 parameter_struct! {
@@ -176,12 +181,12 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     for ns in &names {
         subs.push(node.subscription::<SampleEnergy>(
             &topics::of_turbine(ns, topics::SAMPLE_ENERGY),
-            &energy_qos(),
+            &reader_qos(energy_qos()),
         )?);
         if study.monitor {
             monitor_subs.push(node.subscription::<MonitorSample>(
                 &topics::of_turbine(ns, topics::MONITOR_SAMPLE),
-                &energy_qos(),
+                &reader_qos(energy_qos()),
             )?);
         }
         let name = if ns.is_empty() {
@@ -226,11 +231,22 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         });
     };
 
-    /// What arrives: a sample's energy or the monitor's summary of it, of turbine `i`.
+    /// What arrives: a sample's energy or the monitor's summary of it, of turbine `i`; or a
+    /// node's count of undecodable samples (no turbine).
     enum Arrival {
         Energy(SampleEnergy),
         Monitor(MonitorSample),
+        Undecodable(DiagnosticArray),
     }
+    const NO_TURBINE: usize = usize::MAX;
+    let undecodable_sub =
+        node.subscription::<DiagnosticArray>(UNDECODABLE_TOPIC, &undecodable_qos())?;
+    let undecodable_stream = undecodable_sub
+        .async_stream()
+        .map(|m| (NO_TURBINE, m.map(|(m, _)| Arrival::Undecodable(m))))
+        .boxed();
+    // node -> topic -> samples dropped (each node publishes its running totals).
+    let mut undecodable: BTreeMap<String, BTreeMap<String, u64>> = BTreeMap::new();
     let energy_streams = subs.iter().enumerate().map(|(i, s)| {
         s.async_stream()
             .map(move |m| (i, m.map(|(m, _)| Arrival::Energy(m))))
@@ -241,20 +257,35 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             .map(move |m| (i, m.map(|(m, _)| Arrival::Monitor(m))))
             .boxed()
     });
-    let mut streams = select_all(energy_streams.chain(monitor_streams));
+    let mut streams = select_all(
+        energy_streams
+            .chain(monitor_streams)
+            .chain(std::iter::once(undecodable_stream)),
+    );
     let mut done = 0u64;
     let mut header = Header::default();
     while done < total {
         let (i, m) = streams.next().await.context("energy streams ended")?;
-        let m = m.map_err(|e| {
-            anyhow!(
+        let m = m.map_err(|e| match books.get(i) {
+            Some(b) => anyhow!(
                 "sample energy or monitor sample of {}: {e:?}",
-                books[i].books.name()
-            )
+                b.books.name()
+            ),
+            None => anyhow!("{UNDECODABLE_TOPIC}: {e:?}"),
         })?;
-        let b = &mut books[i];
-        match m {
+        let b = match m {
+            Arrival::Undecodable(a) => {
+                for (from, counts) in a.status.iter().filter_map(counts_of) {
+                    let known = undecodable.entry(from).or_default();
+                    for (topic, n) in counts {
+                        let c = known.entry(topic).or_default();
+                        *c = (*c).max(n);
+                    }
+                }
+                continue;
+            }
             Arrival::Energy(se) => {
+                let b = &mut books[i];
                 b.books.record(&record_of(&se))?;
                 if study.monitor {
                     b.truths.push_back(SampleTruth {
@@ -269,9 +300,14 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     publish_energy(b, se.header.stamp.as_secs_f64());
                 }
                 header = se.header;
+                b
             }
-            Arrival::Monitor(ms) => b.summaries.push_back(summary_of(&ms)),
-        }
+            Arrival::Monitor(ms) => {
+                let b = &mut books[i];
+                b.summaries.push_back(summary_of(&ms));
+                b
+            }
+        };
         b.match_monitor()?;
         let now_done = books
             .iter()
@@ -362,6 +398,26 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             (integrated / nominal).min(1.0)
         } else {
             1.0
+        },
+        undecodable: {
+            // Our own drops, and those the other nodes reported.
+            let own = node.identity().fully_qualified();
+            let known = undecodable.entry(own).or_default();
+            for (topic, n) in node.undecodable() {
+                known.insert(topic, n);
+            }
+            undecodable
+                .iter()
+                .flat_map(|(node, topics)| {
+                    topics
+                        .iter()
+                        .map(move |(topic, &samples)| UndecodableInput {
+                            node: node.clone(),
+                            topic: topic.clone(),
+                            samples,
+                        })
+                })
+                .collect()
         },
     });
     if !settings.report.is_empty() {

@@ -10,8 +10,9 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use crate::{
-    RECORDER_SILENCE, RecorderAcks, StudyParams, command_of, energy_msg, energy_qos,
-    outlive_recorder, recorder_acks, state_msg, step_qos, topics, wind_input_of, wind_qos,
+    RECORDER_SILENCE, RecorderAcks, StudyParams, WRITER_LOOKUP, command_of, energy_msg, energy_qos,
+    outlive_recorder, reader_qos, recorder_acks, state_msg, step_qos, topics, wind_input_of,
+    wind_qos,
 };
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
@@ -195,8 +196,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         gamma,
         settled_states: study.monitor,
     };
-    let wind_sub = node.subscription::<WindSample>(topics::WIND, &wind_qos())?;
-    let cmd_sub = node.subscription::<msg::TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
+    let wind_sub = node.subscription::<WindSample>(topics::WIND, &reader_qos(wind_qos()))?;
+    let cmd_sub =
+        node.subscription::<msg::TorqueCommand>(topics::TORQUE_COMMAND, &reader_qos(step_qos()))?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     // Always listening: a recorder may join a running study (`turbine record`).
@@ -259,9 +261,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     loop {
         tokio::select! {
             m = winds.next() => {
-                let (w, _) = m.context("wind stream ended")?.map_err(|e| anyhow!("wind: {e:?}"))?;
+                let (w, info) = m.context("wind stream ended")?.map_err(|e| anyhow!("wind: {e:?}"))?;
                 if w.sequence != expected_wind {
-                    bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated", w.sequence, expected_wind);
+                    let from = node.describe_writer(info.publisher_gid(), WRITER_LOOKUP).await;
+                    bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated (from {from})", w.sequence, expected_wind);
                 }
                 expected_wind += 1;
                 gate.admit(&out.published, &node).await?;

@@ -11,8 +11,8 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use crate::{
-    StudyParams, command_msg, energy_qos, outlive_recorder, recorder_acks, state_of, step_qos,
-    topics, wind_qos,
+    StudyParams, WRITER_LOOKUP, command_msg, energy_qos, outlive_recorder, reader_qos,
+    recorder_acks, state_of, step_qos, topics, wind_qos,
 };
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
@@ -33,8 +33,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let method = study.method()?;
     let turbine = Turbine::new(params)?;
     let core = ControllerCore::new(&turbine, study.compensate);
-    let wind_sub = node.subscription::<WindSample>(topics::WIND, &wind_qos())?;
-    let state_sub = node.subscription::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?;
+    let wind_sub = node.subscription::<WindSample>(topics::WIND, &reader_qos(wind_qos()))?;
+    let state_sub =
+        node.subscription::<GeneratorState>(topics::GENERATOR_STATE, &reader_qos(step_qos()))?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let cmd_pub = node.publisher::<TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
@@ -43,10 +44,14 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let latest_only = study.monitor && method == Method::Dynamic && study.paced();
     let per_sample = study.compensate && method == Method::SteadyState;
     let estimate_sub = (per_state || latest_only)
-        .then(|| node.subscription::<GammaEstimate>(topics::GAMMA_ESTIMATE, &step_qos()))
+        .then(|| {
+            node.subscription::<GammaEstimate>(topics::GAMMA_ESTIMATE, &reader_qos(step_qos()))
+        })
         .transpose()?;
     let sample_sub = per_sample
-        .then(|| node.subscription::<MonitorSample>(topics::MONITOR_SAMPLE, &energy_qos()))
+        .then(|| {
+            node.subscription::<MonitorSample>(topics::MONITOR_SAMPLE, &reader_qos(energy_qos()))
+        })
         .transpose()?;
     let mut recorder = (!study.record.is_empty())
         .then(|| recorder_acks(&mut node))
@@ -100,9 +105,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         tokio::select! {
             m = winds.next() => {
                 // Only checked: the controller reads the wind from the plant's anemometer.
-                let (m, _) = m.context("wind stream ended")?.map_err(|e| anyhow!("wind: {e:?}"))?;
+                let (m, info) = m.context("wind stream ended")?.map_err(|e| anyhow!("wind: {e:?}"))?;
                 if m.sequence != expected_wind {
-                    bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated", m.sequence, expected_wind);
+                    let from = node.describe_writer(info.publisher_gid(), WRITER_LOOKUP).await;
+                    bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated (from {from})", m.sequence, expected_wind);
                 }
                 expected_wind += 1;
             }

@@ -9,7 +9,10 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
-use crate::{StudyParams, energy_qos, outlive_recorder, recorder_acks, state_of, step_qos, topics};
+use crate::{
+    StudyParams, WRITER_LOOKUP, energy_qos, outlive_recorder, reader_qos, recorder_acks, state_of,
+    step_qos, topics,
+};
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use turbine_core::monitor::{AlarmLevel, Estimate, MonitorParams};
@@ -42,9 +45,12 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     if study.paced() {
         core = core.paced();
     }
-    let state_sub = node.subscription::<GeneratorState>(topics::GENERATOR_STATE, &step_qos())?;
-    let cmd_sub = node.subscription::<TorqueCommand>(topics::TORQUE_COMMAND, &step_qos())?;
-    let energy_sub = node.subscription::<SampleEnergy>(topics::SAMPLE_ENERGY, &energy_qos())?;
+    let state_sub =
+        node.subscription::<GeneratorState>(topics::GENERATOR_STATE, &reader_qos(step_qos()))?;
+    let cmd_sub =
+        node.subscription::<TorqueCommand>(topics::TORQUE_COMMAND, &reader_qos(step_qos()))?;
+    let energy_sub =
+        node.subscription::<SampleEnergy>(topics::SAMPLE_ENERGY, &reader_qos(energy_qos()))?;
     let progress_sub =
         node.subscription::<StudyProgress>(topics::STUDY_PROGRESS, &latched_qos())?;
     let estimate_pub = node.publisher::<GammaEstimate>(topics::GAMMA_ESTIMATE, &step_qos())?;
@@ -168,9 +174,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 core.command(key, c.torque_ref);
             }
             e = energies.next() => {
-                let (e, _) = e.context("energy stream ended")?.map_err(|e| anyhow!("sample energy: {e:?}"))?;
+                let (e, info) = e.context("energy stream ended")?.map_err(|e| anyhow!("sample energy: {e:?}"))?;
                 if e.sequence != expected_energy {
-                    bail!("sample energy {} arrived where {} was expected: a sample was lost or repeated", e.sequence, expected_energy);
+                    let from = node.describe_writer(info.publisher_gid(), WRITER_LOOKUP).await;
+                    bail!("sample energy {} arrived where {} was expected: a sample was lost or repeated (from {from})", e.sequence, expected_energy);
                 }
                 expected_energy += 1;
                 energies_waiting.push_back(e);
