@@ -115,11 +115,17 @@ impl OfferedQos {
     pub fn parse_list(y: &Yaml) -> Vec<OfferedQos> {
         match y {
             Yaml::Array(items) => items.iter().filter_map(OfferedQos::from_yaml).collect(),
-            Yaml::String(s) => YamlLoader::load_from_str(s)
+            // One level only: a string that parses to a string again is no list (recursing on
+            // it never ended: found by fuzz/fuzz_targets/bag.rs).
+            Yaml::String(s) => match YamlLoader::load_from_str(s)
                 .ok()
                 .and_then(|d| d.into_iter().next())
-                .map(|d| OfferedQos::parse_list(&d))
-                .unwrap_or_default(),
+            {
+                Some(Yaml::Array(items)) => {
+                    items.iter().filter_map(OfferedQos::from_yaml).collect()
+                }
+                _ => Vec::new(),
+            },
             _ => Vec::new(),
         }
     }
@@ -470,6 +476,21 @@ mod tests {
         assert_eq!(m.topics[1].type_name, "wind_turbine_msgs/msg/TurbineState");
         assert!(m.topics[1].type_description_hash.starts_with("RIHS01_3833"));
         assert_eq!(m.relative_file_paths, ["sample_bag.mcap"]);
+    }
+
+    #[test]
+    fn a_qos_string_that_is_no_list_is_no_qos() {
+        // Found by fuzz/fuzz_targets/bag.rs: a plain string parsed to itself and the parser
+        // recursed until the stack overflowed.
+        for s in ["abc", "'abc'", "\"- history: 1\"", "{}"] {
+            assert_eq!(
+                OfferedQos::parse_list(&Yaml::String(s.into())),
+                Vec::new(),
+                "{s}"
+            );
+        }
+        let list = OfferedQos::parse_list(&Yaml::String("- history: 1\n  depth: 48\n".into()));
+        assert_eq!(list.len(), 1);
     }
 
     #[test]

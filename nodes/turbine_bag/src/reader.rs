@@ -44,6 +44,39 @@ fn read_file(path: &Path) -> Result<Vec<u8>, BagError> {
     })
 }
 
+/// Runs a call into the mcap crate, turning a panic of it into an error naming the file: mcap
+/// 0.26.0 overflows on hostile record lengths (`attempt to add with overflow` in
+/// `sans_io/linear_reader.rs`, found by `fuzz/fuzz_targets/bag.rs`), and a bag from outside must
+/// not end the program.
+fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, BagError>) -> Result<T, BagError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|panic| {
+        let why = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "no reason given".into());
+        Err(BagError::Mcap {
+            path: path.display().to_string(),
+            message: format!("the MCAP reader failed on this file ({why})"),
+        })
+    })
+}
+
+/// Every message of an MCAP file, in storage order, through [`guarded`].
+fn each_message(
+    path: &Path,
+    bytes: &[u8],
+    mut f: impl FnMut(mcap::Message<'_>) -> Result<(), BagError>,
+) -> Result<(), BagError> {
+    let mut stream = guarded(path, || {
+        mcap::MessageStream::new(bytes).map_err(|e| BagError::mcap(path, e))
+    })?;
+    while let Some(m) = guarded(path, || Ok(stream.next()))? {
+        f(m.map_err(|e| BagError::mcap(path, e))?)?;
+    }
+    Ok(())
+}
+
 impl Bag {
     /// Opens the bag at `path` (a bag directory or an `.mcap` file).
     pub fn open(path: &Path) -> Result<Bag, BagError> {
@@ -83,9 +116,10 @@ impl Bag {
             .map(|f| read_file(&f).map(|bytes| (f, bytes)))
             .collect::<Result<Vec<_>, _>>()?;
         for (f, bytes) in &files {
-            let summary = mcap::read::Summary::read(bytes)
-                .map_err(|e| BagError::mcap(f, e))?
-                .ok_or_else(|| BagError::Unfinished(f.display().to_string()))?;
+            let summary = guarded(f, || {
+                mcap::read::Summary::read(bytes).map_err(|e| BagError::mcap(f, e))
+            })?
+            .ok_or_else(|| BagError::Unfinished(f.display().to_string()))?;
             for s in summary.schemas.values() {
                 schemas.insert(
                     s.name.clone(),
@@ -106,7 +140,9 @@ impl Bag {
                 channels.insert(c.topic.clone(), (ty, qos));
             }
             for index in &summary.metadata_indexes {
-                let m = mcap::read::metadata(bytes, index).map_err(|e| BagError::mcap(f, e))?;
+                let m = guarded(f, || {
+                    mcap::read::metadata(bytes, index).map_err(|e| BagError::mcap(f, e))
+                })?;
                 records.insert(m.name, m.metadata);
             }
         }
@@ -117,12 +153,12 @@ impl Bag {
                 let mut counts: BTreeMap<String, u64> = BTreeMap::new();
                 let bytes = &files[0].1;
                 let (mut first, mut last) = (u64::MAX, 0u64);
-                for m in mcap::MessageStream::new(bytes).map_err(|e| BagError::mcap(path, e))? {
-                    let m = m.map_err(|e| BagError::mcap(path, e))?;
+                each_message(path, bytes, |m| {
                     *counts.entry(m.channel.topic.clone()).or_default() += 1;
                     first = first.min(m.log_time);
                     last = last.max(m.log_time);
-                }
+                    Ok(())
+                })?;
                 let first = if first == u64::MAX { 0 } else { first };
                 BagMetadata {
                     version: 9,
@@ -212,8 +248,7 @@ impl Bag {
     {
         let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
         for (file, bytes) in &self.files {
-            for m in mcap::MessageStream::new(bytes).map_err(|e| BagError::mcap(file, e))? {
-                let m = m.map_err(|e| BagError::mcap(file, e))?;
+            each_message(file, bytes, |m| {
                 let Some(topic) = self
                     .metadata
                     .topics
@@ -232,8 +267,8 @@ impl Bag {
                     log_time_ns: m.log_time,
                     publish_time_ns: m.publish_time,
                     data: &m.data,
-                })?;
-            }
+                })
+            })?;
         }
         for t in &self.metadata.topics {
             let found = counts.get(t.name.as_str()).copied().unwrap_or(0);

@@ -204,6 +204,41 @@ fn broken_bags_are_errors() {
     ));
 }
 
+/// The inputs the `bag` fuzz target found (`fuzz/fuzz_targets/bag.rs`: 2 bytes of metadata
+/// length, `metadata.yaml`, the MCAP file), kept in `tests/data/fuzz/`: each is opened and read
+/// as `turbine report` does, and must end in a named error or a bag, never a panic.
+#[test]
+fn fuzz_findings_are_named_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let input = std::fs::read(entry.unwrap().path()).unwrap();
+        let len = u16::from_le_bytes([input[0], input[1]]) as usize;
+        let (meta, mcap) = input[2..].split_at(len.min(input.len() - 2));
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("metadata.yaml"), meta).unwrap();
+        let file = String::from_utf8_lossy(meta)
+            .lines()
+            .find_map(|l| {
+                l.trim()
+                    .strip_prefix("- ")
+                    .filter(|f| f.ends_with(".mcap") && !f.contains('/') && !f.contains(".."))
+                    .map(str::to_string)
+            })
+            .unwrap_or_else(|| "fuzz.mcap".into());
+        std::fs::write(tmp.path().join(&file), mcap).unwrap();
+        let outcome = Bag::open(tmp.path()).and_then(|b| {
+            b.for_each(|_| Ok(()))?;
+            crate::recorded::RecordedRun::read(&b, None).map(|_| ())
+        });
+        if let Err(e) = outcome {
+            assert!(!e.to_string().is_empty());
+        }
+        n += 1;
+    }
+    assert!(n > 0, "no fuzz findings in {}", dir.display());
+}
+
 #[test]
 fn writer_refuses_a_used_directory() {
     let tmp = tempfile::tempdir().unwrap();
