@@ -256,6 +256,29 @@ pub fn graph_participants(participant: &DomainParticipant) -> BTreeSet<Gid> {
         .collect()
 }
 
+/// A reader of `ros_discovery_info` for `node` on `context`, as the ROS graph cache reads it:
+/// RELIABLE, TRANSIENT_LOCAL, KEEP_ALL (every participant's latched sample arrives on the one
+/// instance of this keyless topic).
+pub fn discovery_info_subscription(
+    context: &ros2_client::dds::Context,
+    node: &mut ros2_client::dds::Node,
+) -> Result<ros2_client::dds::Subscription<ParticipantEntitiesInfo>, String> {
+    use ros2_client::{QosProfile, qos};
+    let q = QosProfile::publisher_default()
+        .reliability_reliable(qos::WhenFull::DEFAULT)
+        .durability(qos::Durability::TransientLocal)
+        .history(qos::History::KeepAll);
+    let topic = context
+        .create_topic(
+            ROS_DISCOVERY_TOPIC.to_string(),
+            ros2_client::MessageTypeName::new(ROS_DISCOVERY_TYPE.0, ROS_DISCOVERY_TYPE.1),
+            &q,
+        )
+        .map_err(|e| format!("ros_discovery_info topic: {e:?}"))?;
+    node.create_subscription(&topic, Some(q))
+        .map_err(|e| format!("ros_discovery_info subscription: {e:?}"))
+}
+
 /// `rmw_dds_common/msg/ParticipantEntitiesInfo`: the nodes of one participant. Decoded here
 /// rather than with ros2-client's type, which rejects a whole sample for one node name it does
 /// not accept. The Gid size is the distribution's (`jazzy`: 16 bytes, `humble`: 24).

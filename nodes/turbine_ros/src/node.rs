@@ -545,23 +545,7 @@ impl RosNode {
             .iter()
             .map(|b| format!("{b:02x}"))
             .collect();
-        let q = QosProfile::publisher_default()
-            .reliability_reliable(qos::WhenFull::DEFAULT)
-            .durability(qos::Durability::TransientLocal)
-            .history(qos::History::KeepAll);
-        let (name, ty) = (
-            crate::graph::ROS_DISCOVERY_TOPIC,
-            crate::graph::ROS_DISCOVERY_TYPE,
-        );
-        let sub = self
-            ._context
-            .create_topic(name.to_string(), MessageTypeName::new(ty.0, ty.1), &q)
-            .ok()
-            .and_then(|t| {
-                self.node
-                    .create_subscription::<crate::graph::ParticipantEntitiesInfo>(&t, Some(q))
-                    .ok()
-            });
+        let sub = crate::graph::discovery_info_subscription(&self._context, &mut self.node).ok();
         let mut graph = crate::graph::NodeGraph::default();
         if let Some(sub) = sub {
             let mut infos = Box::pin(sub.async_stream());

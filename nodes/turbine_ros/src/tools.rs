@@ -14,10 +14,7 @@ use ros2_client::rcl_interfaces::{
 };
 use ros2_client::{Name, NodeName, NodeOptions, QosProfile, ServiceMapping, ServiceTypeName};
 
-use crate::graph::{
-    self, NodeGraph, Offered, ParticipantEntitiesInfo, ROS_DISCOVERY_TOPIC, ROS_DISCOVERY_TYPE,
-    TopicInfo,
-};
+use crate::graph::{self, NodeGraph, Offered, TopicInfo};
 use crate::node::NodeError;
 
 /// A short-lived tool node on `ROS_DOMAIN_ID` (one DDS participant). Name it with a leading `_`
@@ -157,24 +154,8 @@ impl ToolNode {
         max: Duration,
     ) -> Result<NodeGraph, NodeError> {
         use futures::StreamExt;
-        // KEEP_ALL as the ROS graph cache: every participant's (latched) sample arrives on the
-        // one instance of this keyless topic.
-        let q = QosProfile::publisher_default()
-            .reliability_reliable(qos::WhenFull::DEFAULT)
-            .durability(qos::Durability::TransientLocal)
-            .history(qos::History::KeepAll);
-        let topic = self
-            .context
-            .create_topic(
-                ROS_DISCOVERY_TOPIC.to_string(),
-                ros2_client::MessageTypeName::new(ROS_DISCOVERY_TYPE.0, ROS_DISCOVERY_TYPE.1),
-                &q,
-            )
-            .map_err(dds("ros_discovery_info topic"))?;
-        let sub: Subscription<ParticipantEntitiesInfo> = self
-            .node
-            .create_subscription(&topic, Some(q))
-            .map_err(dds("ros_discovery_info subscription"))?;
+        let sub = graph::discovery_info_subscription(&self.context, &mut self.node)
+            .map_err(NodeError::Dds)?;
         let own = self.gid();
         let mut stream = Box::pin(sub.async_stream());
         let mut graph = NodeGraph::default();
