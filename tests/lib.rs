@@ -331,3 +331,55 @@ pub fn assert_results_match(a: &serde_json::Value, b: &serde_json::Value, tol: f
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
+
+/// The processes (pid and command line) whose environment holds `key=value`: what a test that
+/// set, say, its own `ROS_DOMAIN_ID` left running.
+pub fn processes_with_env(key: &str, value: &str) -> Vec<String> {
+    let wanted = format!("{key}={value}");
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    dir.filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().parse::<u32>().is_ok())
+        .filter(|e| {
+            std::fs::read(e.path().join("environ"))
+                .map(|env| env.split(|b| *b == 0).any(|v| v == wanted.as_bytes()))
+                .unwrap_or(false)
+        })
+        .map(|e| {
+            let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+            format!(
+                "{} {}",
+                e.file_name().to_string_lossy(),
+                String::from_utf8_lossy(&cmd).replace('\0', " ")
+            )
+        })
+        .collect()
+}
+
+/// Sends `signal` (`INT`, `TERM`, `KILL`, …) to process `pid` with kill(1).
+pub fn send_signal(pid: u32, signal: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([format!("-{signal}"), pid.to_string()])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    assert!(ok, "kill -{signal} {pid}");
+}
+
+/// Waits (at most `timeout`) until `file` has at least `bytes` bytes.
+pub fn wait_for_size(file: &Path, bytes: u64, timeout: std::time::Duration) {
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        let size = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
+        if size >= bytes {
+            return;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{} did not reach {bytes} bytes within {timeout:?} ({size} bytes)",
+            file.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}

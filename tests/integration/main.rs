@@ -9,6 +9,7 @@ mod faults;
 mod foxglove;
 mod hostile;
 mod interop;
+mod interrupts;
 mod live;
 mod nodes;
 mod study;

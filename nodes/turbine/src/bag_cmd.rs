@@ -1,11 +1,13 @@
-//! `turbine record` (like `ros2 bag record`: runs the `bag_recorder` node) and `turbine report BAG`
-//! (Table II, figures and CSV recomputed from a recorded run).
+//! `turbine record` (like `ros2 bag record`: runs the `bag_recorder` node), `turbine report BAG`
+//! (Table II, figures and CSV recomputed from a recorded run) and `turbine bag …` (like
+//! `ros2 bag info` / `ros2 bag reindex`).
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode};
+use std::process::Command;
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
+use clap::{Args, Subcommand};
 use turbine_bag::{Bag, RecordedRun};
 use turbine_core::params::file::ParamsFile;
 
@@ -35,6 +37,106 @@ pub struct RecordArgs {
     /// Keep recording after the study reports completion (stop with Ctrl-C).
     #[arg(long)]
     pub no_stop_on_complete: bool,
+}
+
+/// `turbine bag …`.
+#[derive(Subcommand)]
+pub enum BagCommand {
+    /// Rebuild a bag whose recorder never finished it (killed, power lost): every complete
+    /// record of its MCAP file is kept, the file gets its summary again and metadata.yaml is
+    /// regenerated (like `ros2 bag reindex`).
+    Reindex {
+        /// The bag directory.
+        dir: PathBuf,
+        /// metadata.yaml version: 9 (Jazzy and later) or 5 (Humble); default: as the bag's
+        /// writer recorded it.
+        #[arg(long, value_parser = ["9", "5"])]
+        storage_version: Option<String>,
+    },
+    /// Print a bag's metadata: files, duration, topics with types and counts, custom data
+    /// (like `ros2 bag info`).
+    Info {
+        /// The bag: a rosbag2 directory or an .mcap file.
+        bag: PathBuf,
+    },
+}
+
+/// Runs `turbine bag …`.
+pub fn bag(c: &BagCommand) -> Result<()> {
+    match c {
+        BagCommand::Reindex {
+            dir,
+            storage_version,
+        } => {
+            let version = storage_version
+                .as_deref()
+                .map(|v| {
+                    v.parse()
+                        .ok()
+                        .and_then(turbine_bag::MetadataVersion::from_number)
+                })
+                .map(|v| v.context("--storage-version must be 9 or 5"))
+                .transpose()?;
+            let r = turbine_bag::reindex(dir, version)?;
+            for (file, torn) in &r.rewritten {
+                match torn {
+                    Some(why) => println!(
+                        "{file}: had no summary; rewritten with every complete record (the torn tail ended: {why})"
+                    ),
+                    None => println!("{file}: had no summary; rewritten with every record"),
+                }
+            }
+            println!(
+                "{}: metadata.yaml written: {} messages on {} topics",
+                dir.display(),
+                r.metadata.message_count,
+                r.metadata.topics.len()
+            );
+            Ok(())
+        }
+        BagCommand::Info { bag } => {
+            let b = Bag::open(bag)?;
+            print!("{}", info(bag, b.metadata()));
+            Ok(())
+        }
+    }
+}
+
+/// `ros2 bag info`'s summary of a bag.
+fn info(path: &Path, m: &turbine_bag::BagMetadata) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let secs = |ns: u64| ns as f64 / 1e9;
+    let _ = writeln!(s, "Bag:               {}", path.display());
+    let _ = writeln!(s, "Files:             {}", m.relative_file_paths.join(", "));
+    let _ = writeln!(s, "Storage id:        {}", m.storage_identifier);
+    let _ = writeln!(s, "ROS distro:        {}", m.ros_distro);
+    let _ = writeln!(s, "Metadata version:  {}", m.version);
+    let _ = writeln!(s, "Duration:          {:.9}s", secs(m.duration_ns));
+    let _ = writeln!(s, "Start:             {:.9}", secs(m.starting_time_ns));
+    let _ = writeln!(
+        s,
+        "End:               {:.9}",
+        secs(m.starting_time_ns + m.duration_ns)
+    );
+    let _ = writeln!(s, "Messages:          {}", m.message_count);
+    let _ = writeln!(s, "Topic information:");
+    for t in &m.topics {
+        let _ = writeln!(
+            s,
+            "  Topic: {} | Type: {} | Count: {} | Serialization Format: {}",
+            t.name, t.type_name, t.message_count, t.serialization_format
+        );
+    }
+    if !m.custom_data.is_empty() {
+        let _ = writeln!(s, "Custom data:");
+        for (k, v) in &m.custom_data {
+            let first = v.lines().next().unwrap_or("");
+            let more = if v.lines().count() > 1 { " …" } else { "" };
+            let _ = writeln!(s, "  {k}: {first}{more}");
+        }
+    }
+    s
 }
 
 /// `turbine report`.
@@ -82,8 +184,8 @@ fn list(items: &[String]) -> String {
     format!("[{}]", items.join(","))
 }
 
-/// Runs the `bag_recorder` node in the foreground; Ctrl-C reaches it too and it finishes the bag.
-pub fn record(a: &RecordArgs) -> Result<ExitCode> {
+/// Runs the `bag_recorder` node in this process (exec): Ctrl-C or SIGTERM finish the bag.
+pub fn record(a: &RecordArgs) -> Result<()> {
     let exe = crate::launch_cmd::find_executable(Some("turbine_nodes"), "bag_recorder")?;
     let mut cmd = Command::new(exe);
     cmd.args(["--ros-args", "-r", "__node:=turbine_record"])
@@ -98,13 +200,10 @@ pub fn record(a: &RecordArgs) -> Result<ExitCode> {
     if !a.topics.is_empty() {
         cmd.args(["-p", &format!("topics:={}", list(&a.topics))]);
     }
-    // The recorder gets the terminal's Ctrl-C itself; this process only waits for it.
-    ctrlc::set_handler(|| {}).context("installing the Ctrl-C handler")?;
-    let status = cmd.status().context("starting bag_recorder")?;
-    Ok(match status.code() {
-        Some(0) => ExitCode::SUCCESS,
-        _ => ExitCode::FAILURE,
-    })
+    // This process becomes the recorder (as `ros2 bag record` is one process): every signal
+    // sent to it — Ctrl-C, SIGTERM, also SIGKILL — reaches the recorder itself.
+    let e = cmd.exec();
+    Err(anyhow::Error::new(e).context("starting bag_recorder"))
 }
 
 fn write_out(path: &Path, text: &[u8]) -> Result<()> {

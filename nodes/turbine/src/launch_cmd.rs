@@ -297,6 +297,11 @@ fn start(
     let mut child = Command::new(&program)
         .args(&argv)
         .envs(spec.env.iter().cloned())
+        // The nodes end with this launcher, however it ends (see turbine_nodes).
+        .env(
+            turbine_nodes::LAUNCHER_PID_ENV,
+            std::process::id().to_string(),
+        )
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -328,9 +333,12 @@ fn signal_all(running: &mut [Running], sig: Signal) {
     }
 }
 
-fn stop_all(running: &mut [Running]) {
+/// Stops every running process as `ros2 launch` does: SIGINT, then SIGKILL for any that is
+/// still running after [`GRACE`] (named on the console: a node that ignores SIGINT is a bug).
+fn stop_all(running: &mut [Running], console: &Console) {
+    let start = Instant::now();
     signal_all(running, Signal::SIGINT);
-    let deadline = Instant::now() + GRACE;
+    let deadline = start + GRACE;
     while Instant::now() < deadline && running.iter().any(|r| r.status.is_none()) {
         for r in running.iter_mut().filter(|r| r.status.is_none()) {
             r.status = r.child.try_wait().ok().flatten();
@@ -338,9 +346,17 @@ fn stop_all(running: &mut [Running]) {
         std::thread::sleep(Duration::from_millis(20));
     }
     for r in running.iter_mut().filter(|r| r.status.is_none()) {
+        console.err(&format!(
+            "[launch] {} did not stop within {GRACE:?} of SIGINT: killing it",
+            r.label
+        ));
         let _ = r.child.kill();
         r.status = r.child.wait().ok();
     }
+    console.err(&format!(
+        "[launch] every process stopped ({:.2} s after SIGINT)",
+        start.elapsed().as_secs_f64()
+    ));
 }
 
 fn describe(status: &ExitStatus) -> String {
@@ -478,7 +494,7 @@ fn supervise(
         match start(spec, params_dir, i, console) {
             Ok(r) => running.push(r),
             Err(e) => {
-                stop_all(&mut running);
+                stop_all(&mut running, console);
                 return Err(e);
             }
         }
@@ -486,7 +502,7 @@ fn supervise(
     loop {
         if interrupted.load(Ordering::SeqCst) {
             console.err("[launch] interrupted: stopping every process");
-            stop_all(&mut running);
+            stop_all(&mut running, console);
             bail!("interrupted");
         }
         for i in 0..running.len() {
@@ -507,7 +523,7 @@ fn supervise(
                     "[launch] process {label} died ({}): stopping the others",
                     describe(&status)
                 ));
-                stop_all(&mut running);
+                stop_all(&mut running, console);
                 bail!(
                     "process {label} died ({}); the run is incomplete",
                     describe(&status)

@@ -56,6 +56,9 @@ enum Command {
     Record(bag_cmd::RecordArgs),
     /// Recompute Table II from a recorded bag; figures (PNG, SVG), JSON and CSV on request.
     Report(Box<bag_cmd::ReportArgs>),
+    /// Bag maintenance: `info`, `reindex` (like `ros2 bag`).
+    #[command(subcommand)]
+    Bag(bag_cmd::BagCommand),
 }
 
 #[derive(Subcommand)]
@@ -212,11 +215,9 @@ fn main() -> ExitCode {
         Command::Topics(a) => live::topics(&a),
         Command::Nodes(a) => live::nodes(&a),
         Command::Echo(a) => live::echo(&a),
-        Command::Record(a) => match bag_cmd::record(&a) {
-            Ok(code) => return code,
-            Err(e) => Err(e),
-        },
+        Command::Record(a) => bag_cmd::record(&a),
         Command::Report(a) => bag_cmd::report(&a),
+        Command::Bag(c) => bag_cmd::bag(&c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,6 +7,7 @@
 pub mod metadata;
 pub mod reader;
 pub mod recorded;
+pub mod reindex;
 pub mod writer;
 
 use std::path::Path;
@@ -14,6 +15,7 @@ use std::path::Path;
 pub use metadata::{BagMetadata, MetadataVersion, OfferedQos, TopicRecord};
 pub use reader::{Bag, BagMessage};
 pub use recorded::{RecordedRun, custom_keys};
+pub use reindex::{Reindexed, reindex};
 pub use writer::{BagOptions, BagWriter, TopicId};
 
 /// What can go wrong with a bag.

@@ -48,7 +48,10 @@ fn read_file(path: &Path) -> Result<Vec<u8>, BagError> {
 /// 0.26.0 overflows on hostile record lengths (`attempt to add with overflow` in
 /// `sans_io/linear_reader.rs`, found by `fuzz/fuzz_targets/bag.rs`), and a bag from outside must
 /// not end the program.
-fn guarded<T>(path: &Path, f: impl FnOnce() -> Result<T, BagError>) -> Result<T, BagError> {
+pub(crate) fn guarded<T>(
+    path: &Path,
+    f: impl FnOnce() -> Result<T, BagError>,
+) -> Result<T, BagError> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|panic| {
         let why = panic
             .downcast_ref::<&str>()
@@ -143,7 +146,12 @@ impl Bag {
                 let m = guarded(f, || {
                     mcap::read::metadata(bytes, index).map_err(|e| BagError::mcap(f, e))
                 })?;
-                records.insert(m.name, m.metadata);
+                // Records of one name add up, later values winning (our writer puts the custom
+                // data first and what changed at the end).
+                records
+                    .entry(m.name)
+                    .or_insert_with(BTreeMap::new)
+                    .extend(m.metadata);
             }
         }
         let metadata = match metadata {

@@ -31,7 +31,13 @@ pub mod custom_keys {
     pub const SPEEDUP: &str = "turbine_gamma.speedup";
     /// The replayed wind file.
     pub const WIND_FILE: &str = "turbine_gamma.wind_file";
+    /// How the recording ended: [`ENDED_COMPLETE`](super::ENDED_COMPLETE), or what interrupted
+    /// it (`interrupted by SIGINT`, `cut off …` for a bag rebuilt by `turbine bag reindex`).
+    pub const ENDED: &str = "turbine_gamma.recording_ended";
 }
+
+/// The [`custom_keys::ENDED`] value of a recording that ran to its end.
+pub const ENDED_COMPLETE: &str = "complete";
 
 /// One turbine's recorded energy messages.
 #[derive(Clone, Debug)]
@@ -118,9 +124,20 @@ impl RecordedRun {
     /// parameters the bag recorded (or the defaults, for a bag without them).
     pub fn read(bag: &Bag, params_override: Option<&ParamsFile>) -> Result<RecordedRun, BagError> {
         let path = bag.path().display().to_string();
+        // A recording that did not run to its end says so first: what is missing then is the
+        // interruption's doing, not a broken recorder.
+        let interrupted = bag
+            .custom_data(custom_keys::ENDED)
+            .filter(|e| *e != ENDED_COMPLETE)
+            .map(str::to_string);
         let run_err = |what: String| BagError::Run {
             path: path.clone(),
-            what,
+            what: match &interrupted {
+                Some(how) => format!(
+                    "the study was interrupted (the recording ended: {how}), so the bag holds an incomplete study: {what}"
+                ),
+                None => what,
+            },
         };
         let wind_type = WindSample::full_name();
         let energy_type = SampleEnergy::full_name();

@@ -279,6 +279,191 @@ fn incomplete_recording_is_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("3 of 5 wind samples recorded"), "{e}");
+    assert!(!e.contains("interrupted"), "{e}");
+}
+
+#[test]
+fn an_interrupted_recording_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("stopped");
+    let mut w = BagWriter::create(&dir, BagOptions::default()).unwrap();
+    let wt = w
+        .add_topic(
+            "/wind",
+            &WindSample::full_name(),
+            &schema_text::<WindSample>(),
+            &[QOS],
+        )
+        .unwrap();
+    let et = w
+        .add_topic(
+            "/sample_energy",
+            &SampleEnergy::full_name(),
+            &schema_text::<SampleEnergy>(),
+            &[QOS],
+        )
+        .unwrap();
+    for i in 0..3 {
+        w.write(wt, i, i, &to_cdr(&wind(i, 5))).unwrap();
+        w.write(et, i, i, &to_cdr(&energy(i, 1.0))).unwrap();
+    }
+    w.set_custom(crate::custom_keys::ENDED, "interrupted by SIGTERM");
+    w.finish().unwrap();
+    let bag = Bag::open(&dir).unwrap();
+    assert_eq!(
+        bag.custom_data(crate::custom_keys::ENDED),
+        Some("interrupted by SIGTERM")
+    );
+    let e = RecordedRun::read(&bag, None).unwrap_err().to_string();
+    assert!(
+        e.contains("the study was interrupted (the recording ended: interrupted by SIGTERM)")
+            && e.contains("3 of 5 wind samples recorded"),
+        "{e}"
+    );
+}
+
+/// A bag of `n` wind samples (several MCAP chunks for n ≳ 6000), finished; its messages.
+fn write_long(dir: &Path, n: u64, version: MetadataVersion) -> Vec<Vec<u8>> {
+    let mut w = BagWriter::create(
+        dir,
+        BagOptions {
+            version,
+            custom_data: [(crate::custom_keys::METHOD.into(), "dynamic".into())].into(),
+            ..BagOptions::default()
+        },
+    )
+    .unwrap();
+    let wt = w
+        .add_topic(
+            "/wind",
+            &WindSample::full_name(),
+            &schema_text::<WindSample>(),
+            &[QOS],
+        )
+        .unwrap();
+    let et = w
+        .add_topic(
+            "/gamma_0_9/sample_energy",
+            &SampleEnergy::full_name(),
+            &schema_text::<SampleEnergy>(),
+            &[QOS],
+        )
+        .unwrap();
+    let mut written = Vec::new();
+    for i in 0..n {
+        let (a, b) = (to_cdr(&wind(i, n)), to_cdr(&energy(i, 0.9)));
+        w.write(wt, 10 * i, 10 * i, &a).unwrap();
+        w.write(et, 10 * i + 1, 10 * i, &b).unwrap();
+        written.push(a);
+        written.push(b);
+    }
+    w.finish().unwrap();
+    written
+}
+
+fn messages_of(dir: &Path) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    Bag::open(dir)
+        .unwrap()
+        .for_each(|m| {
+            out.push(m.data.to_vec());
+            Ok(())
+        })
+        .unwrap();
+    out
+}
+
+/// Cuts a finished bag as a SIGKILL of its recorder leaves it: no metadata.yaml, the MCAP file
+/// ending after `len` bytes.
+fn cut(dir: &Path, len: usize) {
+    let mcap = dir.join(format!(
+        "{}_0.mcap",
+        dir.file_name().unwrap().to_string_lossy()
+    ));
+    let bytes = std::fs::read(&mcap).unwrap();
+    std::fs::write(&mcap, &bytes[..len.min(bytes.len())]).unwrap();
+    std::fs::remove_file(dir.join("metadata.yaml")).unwrap();
+}
+
+#[test]
+fn reindex_recovers_every_complete_record_of_a_cut_off_bag() {
+    let tmp = tempfile::tempdir().unwrap();
+    let master = tmp.path().join("master");
+    let written = write_long(&master, 8000, MetadataVersion::V5);
+    let full = std::fs::metadata(master.join("master_0.mcap"))
+        .unwrap()
+        .len() as usize;
+    let mut recovered_counts = Vec::new();
+    // Cut anywhere, from inside the header to inside the summary.
+    for k in 0..=24 {
+        let len = 4 + k * (full - 4) / 25;
+        let dir = tmp.path().join(format!("cut{k}"));
+        std::fs::create_dir(&dir).unwrap();
+        let stem = format!("cut{k}_0.mcap");
+        std::fs::copy(master.join("master_0.mcap"), dir.join(&stem)).unwrap();
+        std::fs::copy(master.join("metadata.yaml"), dir.join("metadata.yaml")).unwrap();
+        cut(&dir, len);
+        assert!(matches!(Bag::open(&dir), Err(BagError::NoMetadata(_))));
+        match crate::reindex(&dir, None) {
+            Ok(r) => {
+                assert_eq!(r.rewritten.len(), 1, "cut at {len}");
+                let got = messages_of(&dir);
+                // What is there is what was written, in order: a prefix, nothing invented.
+                assert_eq!(got[..], written[..got.len()], "cut at {len}");
+                assert_eq!(r.metadata.message_count, got.len() as u64);
+                let bag = Bag::open(&dir).unwrap();
+                // The layout and custom data as the writer set them, and how it ended.
+                assert_eq!(bag.metadata().version, 5);
+                assert_eq!(bag.custom_data(crate::custom_keys::METHOD), Some("dynamic"));
+                let ended = bag.custom_data(crate::custom_keys::ENDED).unwrap();
+                assert!(ended.starts_with("cut off"), "{ended}");
+                // The channels come with the first chunk (the writer puts them there).
+                if !got.is_empty() {
+                    assert_eq!(bag.metadata().topics[0].offered_qos, [QOS]);
+                }
+                recovered_counts.push(got.len());
+                // A second reindex finds a finished file and changes nothing.
+                let again = crate::reindex(&dir, None).unwrap();
+                assert!(again.rewritten.is_empty());
+                assert_eq!(messages_of(&dir), got);
+            }
+            Err(e) => {
+                // Only a file cut inside its header has nothing to recover.
+                assert!(len < 64, "cut at {len}: {e}");
+                assert!(e.to_string().contains(&stem), "{e}");
+            }
+        }
+        assert!(!dir.join(format!("{stem}.reindexing")).exists());
+    }
+    // More and more is recovered as the cut moves back, up to everything once the data
+    // section is whole.
+    assert!(recovered_counts.windows(2).all(|w| w[0] <= w[1]));
+    assert!(recovered_counts.iter().any(|&n| n > 0 && n < written.len()));
+    assert_eq!(*recovered_counts.last().unwrap(), written.len());
+}
+
+#[test]
+fn reindex_of_a_finished_bag_regenerates_its_metadata_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let meta = write_study(&dir, MetadataVersion::V9);
+    let before = std::fs::read(dir.join("run_0.mcap")).unwrap();
+    std::fs::remove_file(dir.join("metadata.yaml")).unwrap();
+    let r = crate::reindex(&dir, None).unwrap();
+    assert!(r.rewritten.is_empty());
+    assert_eq!(std::fs::read(dir.join("run_0.mcap")).unwrap(), before);
+    assert_eq!(r.metadata.message_count, meta.message_count);
+    assert_eq!(r.metadata.topics, meta.topics);
+    assert_eq!(r.metadata.custom_data, meta.custom_data);
+    // Nothing says this finished recording was cut off.
+    let bag = Bag::open(&dir).unwrap();
+    assert_eq!(bag.custom_data(crate::custom_keys::ENDED), None);
+    assert_eq!(RecordedRun::read(&bag, None).unwrap().wind.len(), 5);
+    // A directory with no MCAP file is named.
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let e = crate::reindex(&empty, None).unwrap_err().to_string();
+    assert!(e.contains("empty") && e.contains("no .mcap file"), "{e}");
 }
 
 mod properties {
@@ -334,4 +519,36 @@ mod properties {
             prop_assert_eq!(back, msgs);
         }
     }
+}
+
+#[test]
+fn a_writer_that_never_finishes_leaves_a_bag_that_reindex_repairs() {
+    // As a SIGKILL leaves it: no finish, no drop, whatever the buffers held is lost.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("killed");
+    let mut w = BagWriter::create(&dir, BagOptions::default()).unwrap();
+    let wt = w
+        .add_topic(
+            "/wind",
+            &WindSample::full_name(),
+            &schema_text::<WindSample>(),
+            &[QOS],
+        )
+        .unwrap();
+    let mut written = Vec::new();
+    for i in 0..20_000 {
+        let a = to_cdr(&wind(i, 20_000));
+        w.write(wt, i, i, &a).unwrap();
+        written.push(a);
+    }
+    std::mem::forget(w);
+    let r = crate::reindex(&dir, None).unwrap();
+    eprintln!("{:?}", r.rewritten);
+    let got = messages_of(&dir);
+    assert!(
+        !got.is_empty() && got.len() < written.len(),
+        "{}",
+        got.len()
+    );
+    assert_eq!(got[..], written[..got.len()]);
 }

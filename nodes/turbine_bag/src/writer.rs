@@ -53,7 +53,13 @@ pub struct BagWriter {
     first_ns: Option<u64>,
     last_ns: u64,
     count: u64,
+    /// The custom data as written at the start (the end writes what changed since).
+    written_custom: BTreeMap<String, String>,
 }
+
+/// Name of the MCAP metadata record our writer puts first: the bag's `metadata_version` and
+/// `ros_distro`, for rebuilding `metadata.yaml` of a bag that was never finished.
+pub const WRITER_RECORD: &str = "turbine_bag";
 
 impl BagWriter {
     /// Creates the bag directory `dir` (which must not exist, or be empty, as `ros2 bag record`
@@ -82,12 +88,37 @@ impl BagWriter {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
-        let mcap = mcap::WriteOptions::new()
+        let mut mcap = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("turbine_bag ", env!("CARGO_PKG_VERSION")))
             .compression(None)
+            // Each chunk is written whole when it is full (not streamed with its header patched
+            // at the end): a recording cut off mid-chunk leaves only complete chunks before
+            // the torn tail, for `turbine bag reindex`.
+            .disable_seeking(true)
             .create(BufWriter::new(file))
             .map_err(|e| BagError::mcap(&path, e))?;
+        // Written first, so that a recording cut off before `finish` (SIGKILL, power loss) keeps
+        // what `turbine bag reindex` needs to rebuild the bag: its layout and its custom data.
+        mcap.write_metadata(&mcap::records::Metadata {
+            name: WRITER_RECORD.into(),
+            metadata: BTreeMap::from([
+                (
+                    "metadata_version".to_string(),
+                    options.version.number().to_string(),
+                ),
+                ("ros_distro".to_string(), options.ros_distro.clone()),
+            ]),
+        })
+        .map_err(|e| BagError::mcap(&path, e))?;
+        if !options.custom_data.is_empty() {
+            mcap.write_metadata(&mcap::records::Metadata {
+                name: crate::recorded::CUSTOM_RECORD.into(),
+                metadata: options.custom_data.clone(),
+            })
+            .map_err(|e| BagError::mcap(&path, e))?;
+        }
+        let written_custom = options.custom_data.clone();
         Ok(BagWriter {
             dir: dir.to_path_buf(),
             file_name,
@@ -99,7 +130,16 @@ impl BagWriter {
             first_ns: None,
             last_ns: 0,
             count: 0,
+            written_custom,
         })
+    }
+
+    /// Sets a `custom_data` entry (in `metadata.yaml` and in the MCAP custom record written by
+    /// [`BagWriter::finish`]).
+    pub fn set_custom(&mut self, key: &str, value: &str) {
+        self.options
+            .custom_data
+            .insert(key.to_string(), value.to_string());
     }
 
     /// Adds topic `name` of type `type_name` (`pkg/msg/Type`) whose `ros2msg` schema is `schema`
@@ -222,27 +262,23 @@ impl BagWriter {
     pub fn finish(mut self) -> Result<BagMetadata, BagError> {
         let meta = self.metadata();
         let text = meta.to_yaml(self.options.version);
-        // rosbag2_storage_mcap stores the metadata without its top-level key.
-        let inner: String = text
-            .lines()
-            .skip(1)
-            .map(|l| format!("{}\n", l.strip_prefix("  ").unwrap_or(l)))
-            .collect();
         self.mcap
-            .write_metadata(&mcap::records::Metadata {
-                name: "rosbag2".into(),
-                metadata: BTreeMap::from([
-                    ("serialized_metadata".to_string(), inner),
-                    ("ROS_DISTRO".to_string(), self.options.ros_distro.clone()),
-                ]),
-            })
+            .write_metadata(&rosbag2_record(&meta, self.options.version))
             .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
-        // Custom data also as an MCAP record of its own: metadata version 5 has no field for it.
-        if !self.options.custom_data.is_empty() {
+        // Custom data also as an MCAP record of its own (metadata version 5 has no field for
+        // it): what was set since the start, in a record of the same name (readers merge them).
+        let changed: BTreeMap<String, String> = self
+            .options
+            .custom_data
+            .iter()
+            .filter(|(k, v)| self.written_custom.get(*k) != Some(*v))
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        if !changed.is_empty() {
             self.mcap
                 .write_metadata(&mcap::records::Metadata {
                     name: crate::recorded::CUSTOM_RECORD.into(),
-                    metadata: self.options.custom_data.clone(),
+                    metadata: changed,
                 })
                 .map_err(|e| BagError::mcap(&self.mcap_path, e))?;
         }
@@ -260,5 +296,26 @@ impl BagWriter {
     /// The bag directory.
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+}
+
+/// The MCAP metadata record `rosbag2` that rosbag2_storage_mcap writes: the bag's metadata
+/// (without its top-level key) and the ROS distribution.
+pub(crate) fn rosbag2_record(
+    meta: &BagMetadata,
+    version: MetadataVersion,
+) -> mcap::records::Metadata {
+    let inner: String = meta
+        .to_yaml(version)
+        .lines()
+        .skip(1)
+        .map(|l| format!("{}\n", l.strip_prefix("  ").unwrap_or(l)))
+        .collect();
+    mcap::records::Metadata {
+        name: "rosbag2".into(),
+        metadata: BTreeMap::from([
+            ("serialized_metadata".to_string(), inner),
+            ("ROS_DISTRO".to_string(), meta.ros_distro.clone()),
+        ]),
     }
 }

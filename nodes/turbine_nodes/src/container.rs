@@ -185,6 +185,10 @@ pub fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    if let Err(e) = crate::end_with_launcher() {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     let Some(runtime) = crate::runtime() else {
         return ExitCode::FAILURE;
     };

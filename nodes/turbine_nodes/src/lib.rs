@@ -350,6 +350,10 @@ pub fn run_node(executable: &str) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    if let Err(e) = end_with_launcher() {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     let Some(runtime) = runtime() else {
         return ExitCode::FAILURE;
     };
@@ -381,6 +385,28 @@ pub fn run_node(executable: &str) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// What `turbine launch` puts in the environment of each process it starts: its own pid.
+pub const LAUNCHER_PID_ENV: &str = "TURBINE_LAUNCHER_PID";
+
+/// A process started by `turbine launch` ends with it: it gets SIGTERM when the launcher dies,
+/// even by SIGKILL (Linux's parent-death signal), as a node must not outlive the run it belongs
+/// to and go on talking on the domain. Nothing to do for a process started otherwise.
+pub(crate) fn end_with_launcher() -> Result<(), String> {
+    let Ok(value) = std::env::var(LAUNCHER_PID_ENV) else {
+        return Ok(());
+    };
+    let pid: i32 = value
+        .parse()
+        .map_err(|_| format!("{LAUNCHER_PID_ENV}=`{value}`: not a process id"))?;
+    nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+        .map_err(|e| format!("setting the parent-death signal: {e}"))?;
+    // A launcher that died before the line above sends nothing: then stop now.
+    if nix::unistd::getppid().as_raw() != pid {
+        return Err(format!("its launcher (pid {pid}) is gone"));
+    }
+    Ok(())
 }
 
 /// The runtime of a node process (or of a container): one thread — a node is a chain of short

@@ -354,17 +354,18 @@ pub struct Interruption {
 }
 
 impl Interruption {
-    /// Waits for the stop request.
-    pub async fn wait(&mut self) {
+    /// Waits for the stop request; returns what it was (`SIGINT`, `SIGTERM`, or the
+    /// container's stop request).
+    pub async fn wait(&mut self) -> &'static str {
         if let Some(stop) = &mut self.stop {
             let _ = stop.wait_for(|s| *s).await;
-            return;
+            return "the stop request of its container";
         }
         match &mut self.sigterm {
             Some(sigterm) => {
                 tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = sigterm.recv() => {}
+                    _ = tokio::signal::ctrl_c() => "SIGINT",
+                    _ = sigterm.recv() => "SIGTERM",
                 }
             }
             None => std::future::pending().await,

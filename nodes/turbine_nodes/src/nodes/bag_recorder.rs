@@ -460,6 +460,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
 
     let mut last_message = tokio::time::Instant::now();
     let mut stopped_on_completion = false;
+    let mut interrupted_by: Option<&'static str> = None;
     loop {
         // After completion, keep draining until no message has come for a moment, and while a
         // per-sample topic still lacks the last samples, for up to RECORDER_SILENCE (the nodes
@@ -564,7 +565,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 stopped_on_completion = true;
                 break;
             }
-            _ = interruption.wait() => break,
+            how = interruption.wait() => {
+                interrupted_by = Some(how);
+                break;
+            }
         }
     }
     if stopped_on_completion {
@@ -587,6 +591,13 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         .iter()
         .map(|r| format!("{} {}", r.name, bag.count(r.id)))
         .collect();
+    bag.set_custom(
+        custom_keys::ENDED,
+        &match interrupted_by {
+            Some(how) => format!("interrupted by {how}"),
+            None => turbine_bag::recorded::ENDED_COMPLETE.to_string(),
+        },
+    );
     let meta = bag.finish()?;
     node.info(&format!(
         "bag {} finished: {} messages ({})",
