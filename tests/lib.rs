@@ -155,11 +155,13 @@ pub fn data_file(name: &str) -> PathBuf {
     workspace_root().join("data").join(name)
 }
 
-/// Builds the workspace binaries (once per test process) and returns the directory holding them.
+/// Builds the workspace binaries (once per test process) and returns the directory holding them:
+/// the dev profile's, or the release profile's with `TURBINE_TEST_PROFILE=release` (scripts/soak).
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let release = std::env::var("TURBINE_TEST_PROFILE").as_deref() == Ok("release");
         let status = Command::new(cargo)
             .current_dir(workspace_root())
             .args([
@@ -171,13 +173,14 @@ pub fn bin_dir() -> &'static Path {
                 "turbine_nodes",
                 "--bins",
             ])
+            .args(release.then_some("--release"))
             .status()
             .expect("cargo runs");
         assert!(status.success(), "building the binaries failed");
         let target = std::env::var_os("CARGO_TARGET_DIR")
             .map(PathBuf::from)
             .unwrap_or_else(|| workspace_root().join("target"));
-        target.join("debug")
+        target.join(if release { "release" } else { "debug" })
     })
 }
 
@@ -382,4 +385,17 @@ pub fn wait_for_size(file: &Path, bytes: u64, timeout: std::time::Duration) {
         );
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
+}
+
+/// A live report and the report of its bag: everything but `execution` (how the run was executed) agrees, the wind section included.
+pub fn assert_same_study(live: &serde_json::Value, bag: &serde_json::Value) {
+    assert_results_match(live, bag, 1e-12);
+    assert_eq!(live["wind"], bag["wind"], "wind sections");
+    assert_eq!(live["method"], bag["method"]);
+    assert_eq!(live["turbine"], bag["turbine"]);
+    assert_eq!(bag["execution"]["transport"], "bag");
+    assert_eq!(
+        live["execution"]["turbines"], bag["execution"]["turbines"],
+        "turbine order"
+    );
 }

@@ -9,8 +9,9 @@ use std::time::Duration;
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_fails_with, assert_results_match, command, data_file, drain_output, head_of,
-    launch_file, python, target_dir, wait_success, wait_timeout, workspace_root,
+    KillOnDrop, assert_fails_with, assert_results_match, assert_same_study, command, data_file,
+    drain_output, head_of, launch_file, python, target_dir, wait_success, wait_timeout,
+    workspace_root,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -75,19 +76,6 @@ fn report_of(bag: &Path, extra: &[&str]) -> Value {
         String::from_utf8_lossy(&o.stderr)
     );
     serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
-}
-
-/// Everything but `execution` (how the run was executed) agrees, the wind section included.
-fn assert_same_study(live: &Value, bag: &Value) {
-    assert_results_match(live, bag, 1e-12);
-    assert_eq!(live["wind"], bag["wind"], "wind sections");
-    assert_eq!(live["method"], bag["method"]);
-    assert_eq!(live["turbine"], bag["turbine"]);
-    assert_eq!(bag["execution"]["transport"], "bag");
-    assert_eq!(
-        live["execution"]["turbines"], bag["execution"]["turbines"],
-        "turbine order"
-    );
 }
 
 fn counts(readers: &Value, reader: &str) -> serde_json::Map<String, Value> {
