@@ -125,9 +125,9 @@ pub fn apply_parameters(
     for file in &args.params_files {
         let f = ParamsFile::read(file)?;
         for (name, value) in f.params_for(&fq) {
-            set_one(sets, &name, &value).map_err(|source| ApplyError {
+            set_one(sets, &name, &value).map_err(|error| ApplyError {
                 path: f.path.clone(),
-                source,
+                error,
             })?;
         }
     }

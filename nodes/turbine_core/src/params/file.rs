@@ -133,13 +133,14 @@ impl ParamsFile {
 
 /// Error applying a file's parameters to a parameter set.
 #[derive(Debug, Error, PartialEq)]
-#[error("{path}: {source}")]
+// The parameter error is part of the message, not a `source`: chained error printers (anyhow's
+// `{:#}`) would print it twice.
+#[error("{path}: {error}")]
 pub struct ApplyError {
     /// The file.
     pub path: String,
     /// The parameter error.
-    #[source]
-    pub source: crate::params::ParamError,
+    pub error: crate::params::ParamError,
 }
 
 impl ParamsFile {
@@ -153,14 +154,14 @@ impl ParamsFile {
         foreign: &[&str],
     ) -> Result<(), ApplyError> {
         for (name, value) in self.params_for(fq_node_name) {
-            let known = target.set(&name, &value).map_err(|source| ApplyError {
+            let known = target.set(&name, &value).map_err(|error| ApplyError {
                 path: self.path.clone(),
-                source,
+                error,
             })?;
             if !known && !foreign.contains(&name.as_str()) {
                 return Err(ApplyError {
                     path: self.path.clone(),
-                    source: crate::params::ParamError::Unknown {
+                    error: crate::params::ParamError::Unknown {
                         name,
                         known: target.names().join(", "),
                     },
@@ -181,9 +182,9 @@ impl ParamsFile {
         for (name, value) in self.params_for(fq_node_name) {
             let mut known = false;
             for target in targets.iter_mut() {
-                if target.set(&name, &value).map_err(|source| ApplyError {
+                if target.set(&name, &value).map_err(|error| ApplyError {
                     path: self.path.clone(),
-                    source,
+                    error,
                 })? {
                     known = true;
                     break;
@@ -192,7 +193,7 @@ impl ParamsFile {
             if !known && !foreign.contains(&name.as_str()) {
                 return Err(ApplyError {
                     path: self.path.clone(),
-                    source: crate::params::ParamError::Unknown {
+                    error: crate::params::ParamError::Unknown {
                         name,
                         known: targets
                             .iter()

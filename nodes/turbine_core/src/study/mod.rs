@@ -3,6 +3,7 @@
 
 pub mod books;
 pub mod closed_loop;
+pub mod farm;
 pub mod graph;
 pub mod report;
 

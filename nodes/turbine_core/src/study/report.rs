@@ -384,6 +384,9 @@ pub struct Report {
     pub turbine: TurbineInfo,
     /// One entry per γ.
     pub results: Vec<GammaResult>,
+    /// The totals of all turbines (two or more): a fleet's energy, earnings and loss.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub farm: Option<super::farm::FarmTotals>,
     /// For the dynamic method: the same γ by the steady-state method, and the difference.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dynamic_vs_steady_state: Option<Vec<DynamicComparison>>,
@@ -457,7 +460,7 @@ impl Report {
     /// Builds the report of a study. For the dynamic method the steady-state runs are computed
     /// too (they are cheap) for the comparison.
     pub fn new(turbine: &Turbine, wind: &Series, study: &Study) -> Self {
-        let results = study
+        let results: Vec<GammaResult> = study
             .runs
             .iter()
             .map(|r| gamma_result(turbine, r, &study.reference))
@@ -484,11 +487,13 @@ impl Report {
                 })
                 .collect()
         });
+        let farm = super::farm::FarmTotals::of(&results, turbine.params().tariff_eur_per_kwh);
         Report {
             method: study.method,
             wind: WindInfo::of(wind),
             turbine: TurbineInfo::of(turbine),
             results,
+            farm,
             dynamic_vs_steady_state,
             measured: None,
             execution: None,
@@ -687,6 +692,18 @@ impl Report {
                 r.loss_by_regime_wh.iii / 1e9,
                 share_ii.map_or("–".into(), |x| format!("{x:.1}")),
                 share_iii.map_or("–".into(), |x| format!("{x:.1}")),
+            );
+        }
+        if let Some(f) = &self.farm {
+            let _ = writeln!(
+                s,
+                "  farm of {} turbines: {:.4} GWh, {} €, loss {:.4} GWh = {} € = {:.2} % of ideal control",
+                f.turbines,
+                f.energy_wh / 1e9,
+                group_thousands(f.earnings_eur),
+                f.loss_wh / 1e9,
+                group_thousands(f.loss_eur),
+                f.loss_pct
             );
         }
         self.monitor_table(&mut s);

@@ -34,6 +34,9 @@ parameter_struct! {
         /// Namespaces of the turbines to account (`/gamma_0_9`, …); empty: the one turbine in
         /// this node's own namespace.
         turbines: Vec<String> = Vec::new(),
+        /// A fleet instead (fleet.launch.yaml): its γ, comma-separated in brackets
+        /// (`[1.0,0.99]`); its turbines are `/turbine_0`, `/turbine_1`, … in that order.
+        fleet: String = String::new(),
         /// Where to write the JSON report when the study is complete; empty: nowhere.
         report: String = String::new(),
         /// Publish each turbine's running energy every this many samples.
@@ -170,10 +173,15 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         turbulence_seed,
     };
     let total = series.len() as u64;
-    let names: Vec<String> = if settings.turbines.is_empty() {
-        vec![String::new()]
-    } else {
-        settings.turbines.clone()
+    let names: Vec<String> = match (
+        settings.fleet.trim().is_empty(),
+        settings.turbines.is_empty(),
+    ) {
+        (false, false) => bail!("parameters `fleet` and `turbines` exclude each other: give one"),
+        (false, true) => turbine_core::study::farm::fleet_namespaces(&settings.fleet)
+            .map_err(|e| anyhow!("parameter `fleet`: {e}"))?,
+        (true, true) => vec![String::new()],
+        (true, false) => settings.turbines.clone(),
     };
     let mut subs = Vec::new();
     let mut monitor_subs = Vec::new();

@@ -155,6 +155,44 @@ pub(super) fn run_entries(
                     ctx.vars = saved_vars;
                 }
             }
+            "for_each" => {
+                let values = get(body, "values").and_then(text_of).ok_or_else(|| {
+                    ctx.err("`for_each` needs `values` (`;`-separated YAML mappings)")
+                })?;
+                let children = get(body, "children")
+                    .and_then(Yaml::as_vec)
+                    .ok_or_else(|| ctx.err("`for_each` needs `children:` (a list of entries)"))?;
+                let values = ctx.subst(&values)?;
+                for vars in for_each_iterations(&values).map_err(|e| ctx.err(e))? {
+                    let saved = ctx.for_vars.clone();
+                    ctx.for_vars.extend(vars);
+                    run_entries(children, ctx, given, plan)?;
+                    ctx.for_vars = saved;
+                }
+            }
+            "for" => {
+                let name = get(body, "name")
+                    .and_then(text_of)
+                    .ok_or_else(|| ctx.err("`for` needs a `name` (its index)"))?;
+                let len = get(body, "len")
+                    .and_then(text_of)
+                    .ok_or_else(|| ctx.err(format!("`for {name}` needs a `len`")))?;
+                let len = ctx.subst(&len)?;
+                let len: usize = len.trim().parse().map_err(|_| {
+                    ctx.err(format!(
+                        "`for {name}`: len `{len}` is not a whole number >= 0"
+                    ))
+                })?;
+                let children = get(body, "children")
+                    .and_then(Yaml::as_vec)
+                    .ok_or_else(|| ctx.err(format!("`for {name}` needs `children:`")))?;
+                for i in 0..len {
+                    let saved = ctx.for_vars.clone();
+                    ctx.for_vars.insert(name.clone(), i.to_string());
+                    run_entries(children, ctx, given, plan)?;
+                    ctx.for_vars = saved;
+                }
+            }
             "push-ros-namespace" | "push_ros_namespace" => {
                 let ns = get(body, "namespace")
                     .and_then(text_of)
@@ -163,12 +201,58 @@ pub(super) fn run_entries(
             }
             other => {
                 return Err(ctx.err(format!(
-                    "unsupported launch entry `{other}` (supported: arg, let, node, node_container, executable, include, group, push-ros-namespace)"
+                    "unsupported launch entry `{other}` (supported: arg, let, node, node_container, executable, include, group, push-ros-namespace, for_each, for)"
                 )));
             }
         }
     }
     Ok(())
+}
+
+/// The iterations of a `for_each`: its values split at `;`, each a YAML mapping whose keys become
+/// `$(for-var key)` (as Kilted's launch does; an empty string: no iteration, `{}`: one without
+/// variables). This launcher's extension for lists: an item that is a YAML sequence, e.g.
+/// `[$(var gammas)]` with `gammas:=1.0,0.99`, gives one iteration per element with
+/// `$(for-var value)` and `$(for-var index)` (0, 1, … over the whole `for_each`).
+pub(super) fn for_each_iterations(values: &str) -> Result<Vec<BTreeMap<String, String>>, String> {
+    let mut out = Vec::new();
+    for item in values.split(';').map(str::trim).filter(|i| !i.is_empty()) {
+        let docs = yaml_rust2::YamlLoader::load_from_str(item)
+            .map_err(|e| format!("for_each value `{item}`: not YAML ({e})"))?;
+        match docs.first() {
+            None | Some(Yaml::Null) => {}
+            Some(Yaml::Hash(h)) => {
+                let mut vars = BTreeMap::new();
+                for (k, v) in h {
+                    let (Some(k), Some(v)) = (text_of(k), text_of(v)) else {
+                        return Err(format!(
+                            "for_each value `{item}`: keys and values must be scalars"
+                        ));
+                    };
+                    vars.insert(k, v);
+                }
+                out.push(vars);
+            }
+            Some(Yaml::Array(elements)) => {
+                for e in elements {
+                    let v = text_of(e).ok_or_else(|| {
+                        format!("for_each value `{item}`: list elements must be scalars")
+                    })?;
+                    let index = out.len().to_string();
+                    out.push(BTreeMap::from([
+                        ("value".to_string(), v),
+                        ("index".to_string(), index),
+                    ]));
+                }
+            }
+            Some(_) => {
+                return Err(format!(
+                    "for_each value `{item}`: a YAML mapping such as `{{name: a, id: 1}}` (or, with this launcher, a list `[a, b]`)"
+                ));
+            }
+        }
+    }
+    Ok(out)
 }
 
 fn push_namespace(ctx: &mut Context<'_>, ns: &str) -> Result<(), LaunchError> {

@@ -306,6 +306,7 @@ pub(super) fn load_into(
         path: shown.clone(),
         dir,
         vars: BTreeMap::new(),
+        for_vars: BTreeMap::new(),
         namespace: namespace.to_vec(),
         share,
     };

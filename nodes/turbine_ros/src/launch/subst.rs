@@ -1,6 +1,7 @@
 //! The launch context of one file (its path, directory, launch arguments and pushed namespace)
 //! and the `$(…)` substitutions: `$(var x)`, `$(env X [default])`, `$(dirname)`,
-//! `$(find-pkg-share pkg)`, and the string comparisons of `$(eval …)`.
+//! `$(find-pkg-share pkg)`, the loop variables `$(for-var name [default])` and `$(index name)`
+//! (Kilted's `for_each` and `for`), and the string comparisons of `$(eval …)`.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -11,6 +12,8 @@ pub(super) struct Context<'a> {
     pub(super) path: String,
     pub(super) dir: PathBuf,
     pub(super) vars: BTreeMap<String, String>,
+    /// The variables of the enclosing `for_each` / `for` iterations.
+    pub(super) for_vars: BTreeMap<String, String>,
     pub(super) namespace: Vec<String>,
     pub(super) share: ShareResolver<'a>,
 }
@@ -71,6 +74,20 @@ impl Context<'_> {
                 ("env", [name, default @ ..]) => {
                     std::env::var(name).unwrap_or_else(|_| default.join(" "))
                 }
+                ("for-var", [name, default @ ..]) => match self.for_vars.get(*name) {
+                    Some(v) => v.clone(),
+                    None if !default.is_empty() => default.join(" "),
+                    None => {
+                        return Err(self.err(format!(
+                            "$(for-var {name}): no for_each variable `{name}` here"
+                        )));
+                    }
+                },
+                ("index", [name]) => self.for_vars.get(*name).cloned().ok_or_else(|| {
+                    self.err(format!(
+                        "$(index {name}): not inside a `for` loop named `{name}`"
+                    ))
+                })?,
                 ("dirname", []) => self.dir.display().to_string(),
                 ("find-pkg-share", [pkg]) => (self.share)(pkg)
                     .ok_or_else(|| self.err(format!("$(find-pkg-share {pkg}): package not found")))?

@@ -421,3 +421,77 @@ fn bad_containers() {
         assert!(e.to_string().contains(expected), "{name}: {e}");
     }
 }
+
+#[test]
+fn for_each_and_for_as_kilted_has_them_with_lists_as_this_launcher_adds() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(
+        d.path(),
+        "loops.launch.yaml",
+        r#"
+launch:
+- arg: {name: robots, default: "{name: a, id: 1};{name: b, id: 2}"}
+- arg: {name: gammas, default: "1.0,0.99"}
+- for_each:
+    values: $(var robots)
+    children:
+    - node: {pkg: p, exec: e, name: "r_$(for-var name)", param: [{name: id, value: "$(for-var id)"}, {name: x, value: "$(for-var x 7)"}]}
+- for_each:
+    values: "[$(var gammas)]"
+    children:
+    - group:
+        namespace: "turbine_$(for-var index)"
+        children:
+        - node: {pkg: p, exec: plant, name: plant, param: [{name: gamma, value: "$(for-var value)"}]}
+- for:
+    len: 2
+    name: i
+    children:
+    - node: {pkg: p, exec: e, name: "n_$(index i)"}
+"#,
+    );
+    let plan = load(&f, &[], &no_share).unwrap();
+    let labels: Vec<&str> = plan.processes.iter().map(|p| p.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "/r_a",
+            "/r_b",
+            "/turbine_0/plant",
+            "/turbine_1/plant",
+            "/n_0",
+            "/n_1"
+        ]
+    );
+    let params = |i: usize| plan.processes[i].ros.as_ref().unwrap().params.clone();
+    assert_eq!(
+        params(1),
+        vec![
+            ("id".into(), ParamValue::Integer(2)),
+            ("x".into(), ParamValue::Integer(7))
+        ]
+    );
+    assert_eq!(params(3), vec![("gamma".into(), ParamValue::Double(0.99))]);
+    // The arguments decide the iterations; an empty list none.
+    let plan = load(&f, &[("gammas".into(), "0.9,0.8,0.7".into())], &no_share).unwrap();
+    assert_eq!(plan.processes.len(), 2 + 3 + 2);
+    let plan = load(&f, &[("robots".into(), "".into())], &no_share).unwrap();
+    assert_eq!(plan.processes.len(), 2 + 2);
+
+    // Mistakes are named.
+    let bad = |body: &str| {
+        let f = write(d.path(), "bad.launch.yaml", &format!("launch:\n{body}"));
+        load(&f, &[], &no_share).unwrap_err().to_string()
+    };
+    let e = bad("- node: {pkg: p, exec: e, name: \"$(for-var name)\"}\n");
+    assert!(
+        e.contains("$(for-var name): no for_each variable `name` here"),
+        "{e}"
+    );
+    let e = bad("- for: {name: i, len: many, children: []}\n");
+    assert!(e.contains("len `many` is not a whole number"), "{e}");
+    let e = bad("- for_each: {values: \"1.0;2.0\", children: []}\n");
+    assert!(e.contains("for_each value `1.0`: a YAML mapping"), "{e}");
+    let e = bad("- node: {pkg: p, exec: e, name: \"n_$(index j)\"}\n");
+    assert!(e.contains("not inside a `for` loop named `j`"), "{e}");
+}

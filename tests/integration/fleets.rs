@@ -1,0 +1,118 @@
+//! Fleets: `launch_configs/fleet.launch.yaml gammas:=…` — one turbine (a container of controller
+//! and plant) per γ, one wind replay, one accountant — against `turbine study --gamma` with the
+//! same list, past the dozen participants RustDDS finds over loopback without multicast.
+//! ROS domains 176 and 179.
+
+use std::process::Stdio;
+use std::time::Duration;
+
+use serde_json::Value;
+use turbine_tests::{
+    KillOnDrop, assert_results_match, command, drain_output, head_of, launch_file, rel,
+    wait_timeout,
+};
+
+const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
+
+#[test]
+fn a_fleet_of_24_turbines_equals_the_in_process_study() {
+    let dir = tempfile::tempdir().unwrap();
+    // Ten days, 24 turbines with γ = 1.00, 0.99, …, 0.77.
+    let wind = head_of(WIND, 1440, dir.path());
+    let gammas: Vec<String> = (0..24)
+        .map(|i| format!("{:.2}", 1.0 - 0.01 * i as f64))
+        .collect();
+    let list = gammas.join(",");
+    let report = dir.path().join("fleet.json");
+    let mut launch = KillOnDrop(
+        command("turbine")
+            .arg("launch")
+            .arg(launch_file("fleet.launch.yaml"))
+            .arg(format!("gammas:={list}"))
+            .arg(format!("wind:={}", wind.display()))
+            .arg(format!("report:={}", report.display()))
+            .arg("--quiet")
+            .env("ROS_DOMAIN_ID", "176")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let (out, err) = drain_output(&mut launch.0);
+    let status = wait_timeout(&mut launch.0, Duration::from_secs(300));
+    let text = format!("{}{}", out.join().unwrap(), err.join().unwrap());
+    let status = status.unwrap_or_else(|| panic!("the fleet did not finish in 300 s\n{text}"));
+    assert!(status.success(), "{status}\n{text}");
+    assert!(text.contains("all 26 processes finished"), "{text}");
+    let fleet: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+
+    let json = dir.path().join("study.json");
+    let o = command("turbine")
+        .arg("study")
+        .arg("--wind")
+        .arg(&wind)
+        .arg("--gamma")
+        .arg(&list)
+        // The fleet's default: no torque monitor.
+        .arg("--no-monitor")
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let study: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+
+    assert_results_match(&fleet, &study, 1e-9);
+    let names: Vec<String> = (0..24).map(|i| format!("/turbine_{i}")).collect();
+    assert_eq!(fleet["execution"]["turbines"], serde_json::json!(names));
+    assert_eq!(fleet["execution"]["mode"], "lockstep");
+    for (r, g) in fleet["results"].as_array().unwrap().iter().zip(&gammas) {
+        assert_eq!(r["gamma"].as_f64().unwrap(), g.parse::<f64>().unwrap());
+    }
+    // The farm's totals: the sums of its turbines, as the in-process study has them.
+    let (f, s) = (&fleet["farm"], &study["farm"]);
+    assert_eq!(f["turbines"], 24);
+    for key in [
+        "energy_wh",
+        "earnings_eur",
+        "loss_wh",
+        "loss_pct",
+        "loss_eur",
+    ] {
+        let (a, b) = (f[key].as_f64().unwrap(), s[key].as_f64().unwrap());
+        assert!(rel(a, b) < 1e-9, "farm {key}: {a} against {b}");
+    }
+    let energy: f64 = fleet["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["energy_wh"].as_f64().unwrap())
+        .sum();
+    assert!(rel(f["energy_wh"].as_f64().unwrap(), energy) < 1e-12);
+}
+
+#[test]
+fn fleet_lists_that_are_no_fleet_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let wind = head_of(WIND, 6, dir.path());
+    let run = |gammas: &str| {
+        let o = command("turbine")
+            .arg("launch")
+            .arg(launch_file("fleet.launch.yaml"))
+            .arg(format!("gammas:={gammas}"))
+            .arg(format!("wind:={}", wind.display()))
+            .arg("--quiet")
+            .env("ROS_DOMAIN_ID", "179")
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "gammas:={gammas} ran");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = run("1.0,x");
+    assert!(
+        e.contains("parameter `fleet`: γ number 2 is `x`: every γ must be a finite number > 0"),
+        "{e}"
+    );
+    let e = run("");
+    assert!(e.contains("parameter `fleet`: no γ given"), "{e}");
+}
