@@ -116,3 +116,45 @@ fn fleet_lists_that_are_no_fleet_are_named() {
     let e = run("");
     assert!(e.contains("parameter `fleet`: no γ given"), "{e}");
 }
+
+#[test]
+fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
+    // An accountant of two turbines of which one never publishes: after `stall_timeout` it
+    // fails naming that one, instead of waiting forever.
+    let dir = tempfile::tempdir().unwrap();
+    let wind = head_of(WIND, 6, dir.path());
+    let mut accountant = KillOnDrop(
+        command("energy_accountant")
+            .args(["--ros-args", "-p", "turbines:=[/nobody, /nobody_either]"])
+            .args(["-p", "stall_timeout:=2.0", "-p", "monitor:=false"])
+            .arg("-p")
+            .arg(format!("wind_file:={}", wind.display()))
+            .env("ROS_DOMAIN_ID", "180")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let status = wait_timeout(&mut accountant.0, Duration::from_secs(30))
+        .expect("the accountant gives up within 30 s");
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut accountant.0.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(
+            "no sample booked for 2 s in lockstep (0 of 6 done): waiting for /nobody (sample_energy of sample 0), /nobody_either (sample_energy of sample 0)"
+        ),
+        "{err}"
+    );
+    // A bad timeout is named.
+    let o = command("energy_accountant")
+        .args(["--ros-args", "-p", "stall_timeout:=-1.0"])
+        .env("ROS_DOMAIN_ID", "180")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("parameter `stall_timeout` must be a finite number of seconds >= 0, got -1"),
+        "{e}"
+    );
+}

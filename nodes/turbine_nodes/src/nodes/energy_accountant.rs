@@ -44,6 +44,10 @@ parameter_struct! {
         /// Publish the flow-control progress every this many samples (keep it at most half the
         /// replay's window, so the replay never waits for a whole window).
         progress_every: i64 = 8,
+        /// In lockstep: fail, naming the turbines behind, when no sample has been booked for
+        /// this many seconds (a node gone quiet, a writer discovery never matched); 0: wait
+        /// forever. Paced runs wait for the clock and are not watched.
+        stall_timeout: f64 = 120.0,
     }
 }
 
@@ -150,6 +154,12 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         bail!(
             "parameter `energy_every` must be >= 1, got {}",
             settings.energy_every
+        );
+    }
+    if !(settings.stall_timeout >= 0.0) || !settings.stall_timeout.is_finite() {
+        bail!(
+            "parameter `stall_timeout` must be a finite number of seconds >= 0, got {}",
+            settings.stall_timeout
         );
     }
     if settings.progress_every < 1 {
@@ -272,8 +282,17 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     );
     let mut done = 0u64;
     let mut header = Header::default();
+    let watch = !study.paced() && settings.stall_timeout > 0.0;
+    let stall = Duration::from_secs_f64(settings.stall_timeout);
+    let mut last_booked = tokio::time::Instant::now();
     while done < total {
-        let (i, m) = streams.next().await.context("energy streams ended")?;
+        let next = tokio::select! {
+            n = streams.next() => n,
+            _ = tokio::time::sleep_until(last_booked + stall), if watch => {
+                bail!("{}", stalled(&books, done, total, study.monitor, stall));
+            }
+        };
+        let (i, m) = next.context("energy streams ended")?;
         let m = m.map_err(|e| match books.get(i) {
             Some(b) => anyhow!(
                 "sample energy or monitor sample of {}: {e:?}",
@@ -323,6 +342,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             .min()
             .unwrap_or(0);
         if now_done > done {
+            last_booked = tokio::time::Instant::now();
             let crossed = now_done / progress_every > done / progress_every;
             done = now_done;
             if crossed || done == total {
@@ -454,4 +474,29 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         None => linger.await,
     }
     Ok(())
+}
+
+/// What a lockstep study that stopped moving waits for: the turbines furthest behind.
+fn stalled(books: &[Books], done: u64, total: u64, monitor: bool, stall: Duration) -> String {
+    let behind: Vec<String> = books
+        .iter()
+        .filter(|b| b.done(monitor) == done)
+        .map(|b| {
+            let energy = b.books.ledger().samples();
+            if monitor && energy > done {
+                format!(
+                    "{} (the torque monitor's summary of sample {done})",
+                    b.books.name()
+                )
+            } else {
+                format!("{} (sample_energy of sample {energy})", b.books.name())
+            }
+        })
+        .collect();
+    format!(
+        "no sample booked for {:.0} s in lockstep ({done} of {total} done): waiting for {} — is \
+         its node running, and has discovery matched its writer (`turbine topics`, `turbine nodes`)?",
+        stall.as_secs_f64(),
+        behind.join(", ")
+    )
 }
