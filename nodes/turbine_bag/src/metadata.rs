@@ -202,6 +202,14 @@ fn quoted(s: &str) -> String {
             c if (c as u32) < 0x20 => {
                 let _ = write!(out, "\\x{:02x}", c as u32);
             }
+            // What YAML takes for line breaks or non-printable inside quotes (a topic name from
+            // a hostile MCAP file would otherwise change the document's structure).
+            c if ('\u{7f}'..='\u{9f}').contains(&c)
+                || matches!(c, '\u{2028}' | '\u{2029}' | '\u{feff}')
+                || matches!(c, '\u{fffe}' | '\u{ffff}') =>
+            {
+                let _ = write!(out, "\\u{:04x}", c as u32);
+            }
             c => out.push(c),
         }
     }
@@ -234,7 +242,7 @@ impl BagMetadata {
             let _ = writeln!(
                 y,
                 "        serialization_format: {}",
-                t.serialization_format
+                quoted(&t.serialization_format)
             );
             match version {
                 MetadataVersion::V9 => {

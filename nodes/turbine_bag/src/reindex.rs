@@ -138,7 +138,7 @@ pub fn reindex(dir: &Path, version: Option<MetadataVersion>) -> Result<Reindexed
         );
     }
 
-    let metadata = metadata_of(&files, version, ros_distro, custom_data, old.as_ref());
+    let metadata = metadata_of(dir, &files, version, ros_distro, custom_data, old.as_ref())?;
     let mut rewritten = Vec::new();
     for f in &cut_off {
         let path = dir.join(&f.name);
@@ -254,30 +254,57 @@ fn take(out: &mut Salvaged, record: mcap::records::Record<'_>) {
 /// `metadata.yaml` of the salvaged files: one topic per channel topic, counts and times from the
 /// messages that are there.
 fn metadata_of(
+    dir: &Path,
     files: &[Salvaged],
     version: MetadataVersion,
     ros_distro: String,
     custom_data: BTreeMap<String, String>,
     old: Option<&BagMetadata>,
-) -> BagMetadata {
+) -> Result<BagMetadata, BagError> {
     let mut topics: Vec<TopicRecord> = Vec::new();
     let mut file_records = Vec::new();
     for f in files {
         let (mut first, mut last) = (u64::MAX, 0u64);
         let mut per_channel: BTreeMap<u16, u64> = BTreeMap::new();
-        for (h, _) in &f.messages {
+        for (i, (h, _)) in f.messages.iter().enumerate() {
+            // rosbag2 keeps times as int64 nanoseconds.
+            if h.log_time > i64::MAX as u64 {
+                return Err(BagError::Run {
+                    path: dir.join(&f.name).display().to_string(),
+                    what: format!(
+                        "message {i} has log time {} ns, beyond what metadata.yaml holds (int64 ns)",
+                        h.log_time
+                    ),
+                });
+            }
             *per_channel.entry(h.channel_id).or_default() += 1;
             first = first.min(h.log_time);
             last = last.max(h.log_time);
         }
         for c in f.channels.values() {
+            let not_rosbag2 = |what: String| BagError::Run {
+                path: dir.join(&f.name).display().to_string(),
+                what: format!("channel {} {what}: not a rosbag2 recording", c.id),
+            };
             let type_name = f
                 .schemas
                 .get(&c.schema_id)
                 .map(|s| s.0.clone())
                 .unwrap_or_default();
+            if c.topic.is_empty() || type_name.is_empty() {
+                return Err(not_rosbag2(format!(
+                    "(`{}`) has no topic name or no schema",
+                    c.topic
+                )));
+            }
             let count = per_channel.get(&c.id).copied().unwrap_or(0);
             match topics.iter_mut().find(|t| t.name == c.topic) {
+                Some(t) if t.type_name != type_name => {
+                    return Err(not_rosbag2(format!(
+                        "gives topic {} the type {type_name}, another channel {}",
+                        c.topic, t.type_name
+                    )));
+                }
                 Some(t) => t.message_count += count,
                 None => topics.push(TopicRecord {
                     name: c.topic.clone(),
@@ -316,7 +343,7 @@ fn metadata_of(
         .map(|f| f.starting_time_ns + f.duration_ns)
         .max()
         .unwrap_or(0);
-    BagMetadata {
+    Ok(BagMetadata {
         version: version.number(),
         storage_identifier: "mcap".into(),
         duration_ns: end.saturating_sub(start),
@@ -329,7 +356,7 @@ fn metadata_of(
         files: file_records,
         custom_data,
         ros_distro,
-    }
+    })
 }
 
 /// Writes a cut-off file again, whole: its records in their order, then the bag's metadata

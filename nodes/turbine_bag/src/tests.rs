@@ -239,6 +239,40 @@ fn fuzz_findings_are_named_errors() {
     assert!(n > 0, "no fuzz findings in {}", dir.display());
 }
 
+/// The `bag_reindex` fuzz target's findings (tests/data/fuzz_reindex/): MCAP files on which
+/// `turbine bag reindex` must end in an error naming the file or in a bag that opens and reads,
+/// never a panic. Among them: mcap 0.26.0 slices past a chunk's end when a record inside it claims
+/// more bytes than the chunk holds (`sans_io/linear_reader.rs:741`; `reader::guarded` turns that
+/// panic into the error), and ours: channels without topic or schema, log times past int64, a
+/// serialization format with NUL bytes that broke metadata.yaml.
+#[test]
+fn reindex_fuzz_findings_are_named_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz_reindex");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let input = std::fs::read(&path).unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let bag = tmp.path().join("bag");
+        std::fs::create_dir(&bag).unwrap();
+        std::fs::write(bag.join("bag_0.mcap"), &input).unwrap();
+        match crate::reindex(&bag, None) {
+            Err(e) => assert!(
+                e.to_string().contains("bag_0.mcap"),
+                "{}: {e}",
+                path.display()
+            ),
+            // Whatever it rebuilt must open and read.
+            Ok(_) => {
+                let b = Bag::open(&bag).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                b.for_each(|_| Ok(())).unwrap();
+            }
+        }
+        n += 1;
+    }
+    assert!(n > 0, "no fuzz findings in {}", dir.display());
+}
+
 #[test]
 fn writer_refuses_a_used_directory() {
     let tmp = tempfile::tempdir().unwrap();
