@@ -168,7 +168,7 @@ fn salvage(path: &Path, name: &str, bytes: &[u8]) -> Result<Salvaged, BagError> 
         path: path.display().to_string(),
         message: e.to_string(),
     };
-    let finished = matches!(mcap::read::Summary::read(bytes), Ok(Some(_)));
+    let finished = intact(bytes);
     let mut out = Salvaged {
         name: name.to_string(),
         profile: String::new(),
@@ -230,6 +230,19 @@ fn salvage(path: &Path, name: &str, bytes: &[u8]) -> Result<Salvaged, BagError> 
     Ok(out)
 }
 
+/// Whether a file reads whole as `Bag::open` reads it: a summary whose metadata indexes point at
+/// metadata records, and every message on a known channel. Anything less is rewritten.
+fn intact(bytes: &[u8]) -> bool {
+    let Ok(Some(summary)) = mcap::read::Summary::read(bytes) else {
+        return false;
+    };
+    summary
+        .metadata_indexes
+        .iter()
+        .all(|i| mcap::read::metadata(bytes, i).is_ok())
+        && mcap::MessageStream::new(bytes).is_ok_and(|mut m| m.all(|m| m.is_ok()))
+}
+
 /// Keeps one record of the data section.
 fn take(out: &mut Salvaged, record: mcap::records::Record<'_>) {
     use mcap::records::Record;
@@ -267,6 +280,15 @@ fn metadata_of(
         let (mut first, mut last) = (u64::MAX, 0u64);
         let mut per_channel: BTreeMap<u16, u64> = BTreeMap::new();
         for (i, (h, _)) in f.messages.iter().enumerate() {
+            if !f.channels.contains_key(&h.channel_id) {
+                return Err(BagError::Run {
+                    path: dir.join(&f.name).display().to_string(),
+                    what: format!(
+                        "message {i} is on channel {}, which the file never defines: not a rosbag2 recording",
+                        h.channel_id
+                    ),
+                });
+            }
             // rosbag2 keeps times as int64 nanoseconds.
             if h.log_time > i64::MAX as u64 {
                 return Err(BagError::Run {
