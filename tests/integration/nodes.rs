@@ -93,7 +93,8 @@ fn one_turbine_over_dds_equals_in_process_dynamic() {
             "gamma:=0.9".into(),
             "method:=dynamic".into(),
         ],
-        Duration::from_secs(300),
+        // 84 s alone on CI; over 300 s when the soak test runs beside it on 2 cores.
+        Duration::from_secs(900),
     );
     check_execution(&r, 1, "in-process");
     let ip = in_process(MONTH, &["--gamma", "0.9", "--method", "dynamic"]);
