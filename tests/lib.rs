@@ -399,3 +399,25 @@ pub fn assert_same_study(live: &serde_json::Value, bag: &serde_json::Value) {
         "turbine order"
     );
 }
+
+/// Runs tests/interop/check_bag.py (Python `rosbags` and `mcap` readers) with `args`.
+pub fn check_bag(args: &[&Path]) -> Output {
+    Command::new(python())
+        .arg(workspace_root().join("tests/interop/check_bag.py"))
+        .args(args)
+        .output()
+        .expect("python runs")
+}
+
+/// What the Python readers found in `bag` (see tests/interop/check_bag.py); fails the test,
+/// naming the bag, if a reader fails.
+pub fn python_readers(bag: &Path) -> serde_json::Value {
+    let o = check_bag(&[bag]);
+    assert!(
+        o.status.success(),
+        "foreign readers on {}: {}",
+        bag.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}

@@ -9,20 +9,12 @@ use std::time::Duration;
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_fails_with, assert_results_match, assert_same_study, command, data_file,
-    drain_output, head_of, launch_file, python, target_dir, wait_success, wait_timeout,
-    workspace_root,
+    KillOnDrop, assert_fails_with, assert_results_match, assert_same_study, check_bag, command,
+    data_file, drain_output, head_of, launch_file, python_readers, target_dir, wait_success,
+    wait_timeout, workspace_root,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
-
-fn check_bag(args: &[&Path]) -> std::process::Output {
-    Command::new(python())
-        .arg(workspace_root().join("tests/interop/check_bag.py"))
-        .args(args)
-        .output()
-        .expect("python runs")
-}
 
 /// Launches the paper study on `rows` rows with `record:=DIR`; returns the live report and the
 /// launcher's output.
@@ -86,13 +78,6 @@ fn counts(readers: &Value, reader: &str) -> serde_json::Map<String, Value> {
 /// its standard error.
 fn finished_recorder(recorder: &mut KillOnDrop, what: &str) -> String {
     wait_success(&mut recorder.0, Duration::from_secs(30), what)
-}
-
-/// What the Python readers found in `bag` (see tests/interop/check_bag.py).
-fn python_readers(bag: &Path) -> Value {
-    let o = check_bag(&[bag]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    serde_json::from_slice(&o.stdout).unwrap()
 }
 
 fn png_size(path: &Path) -> (u32, u32) {

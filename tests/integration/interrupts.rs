@@ -9,10 +9,9 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, command, head_of, launch_file, lines_of, processes_with_env, python, send_signal,
-    wait_for_line, wait_for_size, wait_timeout, workspace_root,
+    KillOnDrop, command, head_of, launch_file, lines_of, processes_with_env, python_readers,
+    send_signal, wait_for_line, wait_for_size, wait_timeout,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -20,22 +19,6 @@ const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
 const MONTH: usize = 4464;
 /// Bytes of MCAP file that prove the recorder has written its first chunk (768 KiB).
 const FIRST_CHUNK: u64 = 800_000;
-
-/// What `rosbags` and `mcap` (Python, from PyPI) read from `bag`.
-fn python_readers(bag: &Path) -> Value {
-    let o = Command::new(python())
-        .arg(workspace_root().join("tests/interop/check_bag.py"))
-        .arg(bag)
-        .output()
-        .expect("python runs");
-    assert!(
-        o.status.success(),
-        "foreign readers on {}: {}",
-        bag.display(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).unwrap()
-}
 
 /// Message count per topic, as `turbine bag info` prints it from metadata.yaml.
 fn metadata_counts(bag: &Path) -> BTreeMap<String, u64> {

@@ -8,13 +8,13 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use turbine_tests::{
     KillOnDrop, assert_same_study, command, drain_output, head_of, launch_file, processes_with_env,
-    python, wait_timeout, workspace_root,
+    python_readers, wait_timeout,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -53,13 +53,7 @@ fn report_of(bag: &Path) -> Value {
 
 /// Every sample exactly once in the bag, as readers nobody here wrote count them.
 fn assert_every_sample_once(bag: &Path) {
-    let o = Command::new(python())
-        .arg(workspace_root().join("tests/interop/check_bag.py"))
-        .arg(bag)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let readers: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let readers = python_readers(bag);
     for reader in ["rosbags", "mcap"] {
         let r = &readers[reader];
         assert_eq!(r["wind"][0], MONTH, "{reader}: wind samples");
