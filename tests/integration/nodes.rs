@@ -13,6 +13,8 @@ use turbine_tests::{
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
 /// January 2014: 31 days of 10-min rows.
 pub(crate) const MONTH: usize = 4464;
+/// Two weeks of 10-min samples: the one-turbine dynamic study (the paper study runs one week).
+const FORTNIGHT: usize = 2016;
 
 /// Runs `turbine launch FILE args…` on its own domain; returns the report.
 pub(crate) fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value {
@@ -89,15 +91,15 @@ fn one_turbine_over_dds_equals_in_process_dynamic() {
         "turbine.launch.yaml",
         72,
         &[
-            format!("max_samples:={MONTH}"),
+            format!("max_samples:={FORTNIGHT}"),
             "gamma:=0.9".into(),
             "method:=dynamic".into(),
         ],
-        // 84 s alone on CI; over 300 s when the soak test runs beside it on 2 cores.
-        Duration::from_secs(900),
+        // About 40 s alone; twice that beside another long test on 2 cores.
+        Duration::from_secs(600),
     );
     check_execution(&r, 1, "in-process");
-    let ip = in_process(MONTH, &["--gamma", "0.9", "--method", "dynamic"]);
+    let ip = in_process(FORTNIGHT, &["--gamma", "0.9", "--method", "dynamic"]);
     assert_results_match(&r, &ip, 1e-9);
     // Same loop, same counters: every control step went over DDS.
     assert_eq!(
