@@ -253,6 +253,7 @@ fn yaml_value(v: &ParamValue) -> String {
 pub type ShareResolver<'a> = &'a dyn Fn(&str) -> Option<PathBuf>;
 
 mod entries;
+mod eval;
 mod subst;
 #[cfg(test)]
 mod tests;

@@ -1,7 +1,7 @@
 //! The launch context of one file (its path, directory, launch arguments and pushed namespace)
 //! and the `$(…)` substitutions: `$(var x)`, `$(env X [default])`, `$(dirname)`,
 //! `$(find-pkg-share pkg)`, the loop variables `$(for-var name [default])` and `$(index name)`
-//! (Kilted's `for_each` and `for`), and the string comparisons of `$(eval …)`.
+//! (Kilted's `for_each` and `for`), and `$(eval …)` (the subset in [`super::eval`]).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -58,10 +58,10 @@ impl Context<'_> {
             let value = match (kind, args.as_slice()) {
                 ("eval", _) => {
                     let expr = inner.trim_start()["eval".len()..].trim();
-                    eval_comparison(expr).ok_or_else(|| {
+                    super::eval::eval(expr).map_err(|why| {
                         self.err(format!(
-                            "$(eval {expr}): this launcher evaluates only string comparisons \
-                             ('a' == 'b', 'a' != 'b') and true/false"
+                            "$(eval {expr}): {why}; this launcher evaluates Python's strings, \
+                             True/False, ==, !=, in, not, and, or"
                         ))
                     })?
                 }
@@ -109,36 +109,4 @@ impl Context<'_> {
             Some(format!("/{}", self.namespace.join("/")))
         }
     }
-}
-
-/// The subset of Python that launch files here use in `$(eval …)`: a comparison of two quoted
-/// strings with `==` or `!=`, or a literal `True`/`False`; gives `true`/`false`.
-pub(super) fn eval_comparison(expr: &str) -> Option<String> {
-    let expr = expr.trim();
-    let expr = expr
-        .strip_prefix('"')
-        .and_then(|e| e.strip_suffix('"'))
-        .unwrap_or(expr)
-        .trim();
-    match expr {
-        "True" | "true" => return Some("true".into()),
-        "False" | "false" => return Some("false".into()),
-        _ => {}
-    }
-    let unquote = |s: &str| -> Option<String> {
-        let s = s.trim();
-        let q = s.chars().next()?;
-        if (q == '\'' || q == '"') && s.len() >= 2 && s.ends_with(q) {
-            Some(s[1..s.len() - 1].to_string())
-        } else {
-            None
-        }
-    };
-    let (op, (a, b)) = if let Some(p) = expr.split_once("!=") {
-        ("!=", p)
-    } else {
-        ("==", expr.split_once("==")?)
-    };
-    let (a, b) = (unquote(a)?, unquote(b)?);
-    Some(((a == b) == (op == "==")).to_string())
 }

@@ -2,7 +2,6 @@
 
 use std::path::{Path, PathBuf};
 
-use super::subst::eval_comparison;
 use super::*;
 
 fn no_share(_: &str) -> Option<PathBuf> {
@@ -92,14 +91,6 @@ fn node_with_params_remaps_and_args() {
 
 #[test]
 fn eval_compares_strings_and_nests() {
-    assert_eq!(
-        eval_comparison("\"'/tmp/b' != ''\"").as_deref(),
-        Some("true")
-    );
-    assert_eq!(eval_comparison("'' != ''").as_deref(), Some("false"));
-    assert_eq!(eval_comparison("\"a\" == 'a'").as_deref(), Some("true"));
-    assert_eq!(eval_comparison("True").as_deref(), Some("true"));
-    assert_eq!(eval_comparison("1 + 2"), None);
     let d = tempfile::tempdir().unwrap();
     let f = write(
         d.path(),
