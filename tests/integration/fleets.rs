@@ -142,7 +142,7 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(
         err.contains(
-            "no sample booked for 2 s in lockstep (0 of 6 done): waiting for /nobody (sample_energy of sample 0), /nobody_either (sample_energy of sample 0)"
+            "no sample booked for 2 s in lockstep (0 of 6 done; parameter `stall_timeout`): waiting for /nobody (sample_energy of sample 0), /nobody_either (sample_energy of sample 0)"
         ),
         "{err}"
     );
@@ -157,4 +157,18 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
         e.contains("parameter `stall_timeout` must be a finite number of seconds >= 0, got -1"),
         "{e}"
     );
+    // So is a bad `peer_timeout`, which every node of the study takes.
+    for node in ["energy_accountant", "wind_replay", "generator_plant"] {
+        let o = command(node)
+            .args(["--ros-args", "-p", "peer_timeout:=-1.0"])
+            .env("ROS_DOMAIN_ID", "180")
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{node}: {e}");
+        assert!(
+            e.contains("peer_timeout") && e.contains("-1"),
+            "{node}: {e}"
+        );
+    }
 }

@@ -366,6 +366,8 @@ ros_message! {
         samples_total: u64,
         /// The report is written.
         complete: bool,
+        /// Non-empty: the study failed, and why; every node stops.
+        failure: String,
     }
 }
 

@@ -17,6 +17,7 @@ use turbine_ros::node::{NodeHost, RosNode, latched_qos};
 pub mod container;
 pub mod nodes;
 pub mod plugins;
+pub mod watch;
 
 /// Topic names, relative to the node's namespace (remap them with `-r from:=to`).
 pub mod topics {
@@ -87,6 +88,12 @@ parameter_struct! {
         compensate: bool = false,
         /// Fault scenario file (YAML; see the README's "Fault scenarios"); empty: none.
         faults: String = String::new(),
+        /// Seconds without a word from the running study after which a node gives up, naming
+        /// what it lost: the energy accountant's progress (republished every second) for every
+        /// node, and in lockstep the turbines' bookings for the accountant (plus twice the
+        /// study's recent pace). A crashed process on another host or a cut link never leaves
+        /// the rest waiting. 0: wait forever.
+        peer_timeout: f64 = 5.0,
     }
 }
 
@@ -112,6 +119,7 @@ impl StudyParams {
                 self.compensate,
             ));
         }
+        turbine_core::params::require_non_negative("peer_timeout", self.peer_timeout)?;
         turbine_core::params::require_non_negative("speedup", self.speedup)
     }
 

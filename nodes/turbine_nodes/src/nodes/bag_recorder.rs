@@ -461,6 +461,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let mut last_message = tokio::time::Instant::now();
     let mut stopped_on_completion = false;
     let mut interrupted_by: Option<&'static str> = None;
+    let mut study_failure: Option<String> = None;
     loop {
         // After completion, keep draining until no message has come for a moment, and while a
         // per-sample topic still lacks the last samples, for up to RECORDER_SILENCE (the nodes
@@ -513,11 +514,15 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 }
             }
             p = progress.next() => {
-                if let Some(Ok((p, _))) = p
-                    && p.complete
-                    && settings.stop_on_complete
-                {
-                    completed_at.get_or_insert_with(tokio::time::Instant::now);
+                if let Some(Ok((p, _))) = p {
+                    if !p.failure.is_empty() {
+                        // The study will not go on: what is in the bag is all there is.
+                        study_failure = Some(p.failure);
+                        break;
+                    }
+                    if p.complete && settings.stop_on_complete {
+                        completed_at.get_or_insert_with(tokio::time::Instant::now);
+                    }
                 }
             }
             _ = discovery.tick(), if settings.all || !undiscovered.is_empty() => {
@@ -593,9 +598,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         .collect();
     bag.set_custom(
         custom_keys::ENDED,
-        &match interrupted_by {
-            Some(how) => format!("interrupted by {how}"),
-            None => turbine_bag::recorded::ENDED_COMPLETE.to_string(),
+        &match (interrupted_by, &study_failure) {
+            (Some(how), _) => format!("interrupted by {how}"),
+            (None, Some(why)) => format!("interrupted by the study's failure ({why})"),
+            (None, None) => turbine_bag::recorded::ENDED_COMPLETE.to_string(),
         },
     );
     let meta = bag.finish()?;
@@ -613,6 +619,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     }
     // Let the last word reach the nodes waiting for it (else they wait RECORDER_SILENCE).
     tokio::time::sleep(Duration::from_millis(300)).await;
+    if let Some(why) = study_failure {
+        bail!("the study failed, the bag holds it up to then: {why}");
+    }
     if !losses.is_empty() {
         bail!(
             "the bag is incomplete: {} (and {} more)",

@@ -5,8 +5,10 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
+use crate::watch::{self, BookingWatch, HEARTBEAT};
 use crate::{
-    StudyParams, WindParams, energy_qos, outlive_recorder, reader_qos, recorder_acks, topics,
+    RECORDER_SILENCE, StudyParams, WindParams, energy_qos, outlive_recorder, reader_qos,
+    recorder_acks, topics,
 };
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
@@ -44,9 +46,10 @@ parameter_struct! {
         /// Publish the flow-control progress every this many samples (keep it at most half the
         /// replay's window, so the replay never waits for a whole window).
         progress_every: i64 = 8,
-        /// In lockstep: fail, naming the turbines behind, when no sample has been booked for
-        /// this many seconds (a node gone quiet, a writer discovery never matched); 0: wait
-        /// forever. Paced runs wait for the clock and are not watched.
+        /// In lockstep: fail, naming the turbines behind, when the first sample has not been
+        /// booked after this many seconds (a node that never started, a writer discovery never
+        /// matched); 0: wait forever. Once samples are booked, the study's `peer_timeout`
+        /// applies. Paced runs wait for the clock and are not watched.
         stall_timeout: f64 = 120.0,
     }
 }
@@ -282,81 +285,115 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     );
     let mut done = 0u64;
     let mut header = Header::default();
-    let watch = !study.paced() && settings.stall_timeout > 0.0;
-    let stall = Duration::from_secs_f64(settings.stall_timeout);
-    let mut last_booked = tokio::time::Instant::now();
-    while done < total {
-        let next = tokio::select! {
-            n = streams.next() => n,
-            _ = tokio::time::sleep_until(last_booked + stall), if watch => {
-                bail!("{}", stalled(&books, done, total, study.monitor, stall));
-            }
-        };
-        let (i, m) = next.context("energy streams ended")?;
-        let m = m.map_err(|e| match books.get(i) {
-            Some(b) => anyhow!(
-                "sample energy or monitor sample of {}: {e:?}",
-                b.books.name()
-            ),
-            None => anyhow!("{UNDECODABLE_TOPIC}: {e:?}"),
-        })?;
-        let b = match m {
-            Arrival::Undecodable(a) => {
-                for (from, counts) in a.status.iter().filter_map(counts_of) {
-                    let known = undecodable.entry(from).or_default();
-                    for (topic, n) in counts {
-                        let c = known.entry(topic).or_default();
-                        *c = (*c).max(n);
+    // Paced runs wait for the clock: only lockstep is watched for bookings.
+    let lockstep = |s: f64| if study.paced() { 0.0 } else { s };
+    // A recorder may hold the plants for up to RECORDER_SILENCE before they give up on it.
+    let recorder_hold = if study.record.is_empty() || study.peer_timeout == 0.0 {
+        0.0
+    } else {
+        RECORDER_SILENCE.as_secs_f64()
+    };
+    let mut watch = BookingWatch::new(
+        lockstep(settings.stall_timeout),
+        lockstep(study.peer_timeout + recorder_hold),
+        tokio::time::Instant::now(),
+    );
+    let mut heartbeat = tokio::time::interval(HEARTBEAT);
+    heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let progress = |header: &Header, done: u64, failure: String| StudyProgress {
+        header: header.clone(),
+        samples_done: done,
+        samples_total: total,
+        complete: false,
+        failure,
+    };
+    let booked: Result<()> = async {
+        while done < total {
+            let next = tokio::select! {
+                n = streams.next() => n,
+                _ = watch::until(watch.deadline()) => {
+                    bail!("{}", stalled(&books, done, total, study.monitor, &watch));
+                }
+                _ = heartbeat.tick() => {
+                    // The study is alive: every node's `peer_timeout` counts from this.
+                    progress_pub
+                        .publish(progress(&header, done, String::new()))
+                        .map_err(|e| anyhow!("publishing progress: {e:?}"))?;
+                    continue;
+                }
+            };
+            let (i, m) = next.context("energy streams ended")?;
+            let m = m.map_err(|e| match books.get(i) {
+                Some(b) => anyhow!(
+                    "sample energy or monitor sample of {}: {e:?}",
+                    b.books.name()
+                ),
+                None => anyhow!("{UNDECODABLE_TOPIC}: {e:?}"),
+            })?;
+            let b = match m {
+                Arrival::Undecodable(a) => {
+                    for (from, counts) in a.status.iter().filter_map(counts_of) {
+                        let known = undecodable.entry(from).or_default();
+                        for (topic, n) in counts {
+                            let c = known.entry(topic).or_default();
+                            *c = (*c).max(n);
+                        }
                     }
+                    continue;
                 }
-                continue;
-            }
-            Arrival::Energy(se) => {
-                let b = &mut books[i];
-                b.books.record(&record_of(&se))?;
-                if study.monitor {
-                    b.truths.push_back(SampleTruth {
-                        sequence: se.sequence,
-                        end_time: se.header.stamp.as_secs_f64(),
-                        valid: se.valid,
-                        torque_factor: se.torque_factor,
-                    });
+                Arrival::Energy(se) => {
+                    let b = &mut books[i];
+                    b.books.record(&record_of(&se))?;
+                    if study.monitor {
+                        b.truths.push_back(SampleTruth {
+                            sequence: se.sequence,
+                            end_time: se.header.stamp.as_secs_f64(),
+                            valid: se.valid,
+                            torque_factor: se.torque_factor,
+                        });
+                    }
+                    let n = b.books.ledger().samples();
+                    if n % settings.energy_every as u64 == 0 || n == total {
+                        publish_energy(b, se.header.stamp.as_secs_f64());
+                    }
+                    header = se.header;
+                    b
                 }
-                let n = b.books.ledger().samples();
-                if n % settings.energy_every as u64 == 0 || n == total {
-                    publish_energy(b, se.header.stamp.as_secs_f64());
+                Arrival::Monitor(ms) => {
+                    let b = &mut books[i];
+                    b.summaries.push_back(summary_of(&ms));
+                    b
                 }
-                header = se.header;
-                b
-            }
-            Arrival::Monitor(ms) => {
-                let b = &mut books[i];
-                b.summaries.push_back(summary_of(&ms));
-                b
-            }
-        };
-        b.match_monitor()?;
-        let now_done = books
-            .iter()
-            .map(|b| b.done(study.monitor))
-            .min()
-            .unwrap_or(0);
-        if now_done > done {
-            last_booked = tokio::time::Instant::now();
-            let crossed = now_done / progress_every > done / progress_every;
-            done = now_done;
-            if crossed || done == total {
-                progress_pub
-                    .publish(StudyProgress {
-                        header: header.clone(),
-                        samples_done: done,
-                        samples_total: total,
-                        complete: false,
-                    })
-                    .map_err(|e| anyhow!("publishing progress: {e:?}"))?;
+            };
+            b.match_monitor()?;
+            let now_done = books
+                .iter()
+                .map(|b| b.done(study.monitor))
+                .min()
+                .unwrap_or(0);
+            if now_done > done {
+                watch.booked(tokio::time::Instant::now());
+                let crossed = now_done / progress_every > done / progress_every;
+                done = now_done;
+                if crossed || done == total {
+                    progress_pub
+                        .publish(progress(&header, done, String::new()))
+                        .map_err(|e| anyhow!("publishing progress: {e:?}"))?;
+                    heartbeat.reset();
+                }
             }
         }
+        Ok(())
     }
+    .await;
+    if let Err(e) = &booked {
+        // The accountant's last word: every node of the study, on any host, stops with it
+        // (and its own launcher may stop this process before it returns: say it first).
+        node.error(&format!("{e:#}"));
+        let _ = progress_pub.publish(progress(&header, done, format!("{e:#}")));
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    booked?;
 
     // Every sample of every turbine is booked once: the report.
     let all: Vec<TurbineBooks> = books.iter().map(|b| b.books.clone()).collect();
@@ -461,6 +498,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             samples_done: total,
             samples_total: total,
             complete: true,
+            failure: String::new(),
         })
         .map_err(|e| anyhow!("publishing completion: {e:?}"))?;
     // Let the latched completion reach every node before this participant goes away, and the
@@ -476,27 +514,51 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     Ok(())
 }
 
-/// What a lockstep study that stopped moving waits for: the turbines furthest behind.
-fn stalled(books: &[Books], done: u64, total: u64, monitor: bool, stall: Duration) -> String {
-    let behind: Vec<String> = books
-        .iter()
-        .filter(|b| b.done(monitor) == done)
-        .map(|b| {
-            let energy = b.books.ledger().samples();
-            if monitor && energy > done {
-                format!(
-                    "{} (the torque monitor's summary of sample {done})",
-                    b.books.name()
-                )
-            } else {
-                format!("{} (sample_energy of sample {energy})", b.books.name())
-            }
-        })
-        .collect();
-    format!(
-        "no sample booked for {:.0} s in lockstep ({done} of {total} done): waiting for {} — is \
-         its node running, and has discovery matched its writer (`turbine topics`, `turbine nodes`)?",
-        stall.as_secs_f64(),
-        behind.join(", ")
-    )
+/// What a lockstep study that stopped moving waits for: at start-up the turbines furthest
+/// behind; once it runs, the turbines behind the furthest one (their data stopped while another
+/// turbine's went on to the replay's window), or all of them (the wind stopped).
+fn stalled(books: &[Books], done: u64, total: u64, monitor: bool, watch: &BookingWatch) -> String {
+    let furthest = books.iter().map(|b| b.done(monitor)).max().unwrap_or(0);
+    let waiting_for = |b: &Books| {
+        let booked = b.done(monitor);
+        let energy = b.books.ledger().samples();
+        if monitor && energy > booked {
+            format!(
+                "{} (the torque monitor's summary of sample {booked})",
+                b.books.name()
+            )
+        } else {
+            format!("{} (sample_energy of sample {energy})", b.books.name())
+        }
+    };
+    let named = |keep: &dyn Fn(&Books) -> bool| -> String {
+        let names: Vec<String> = books.iter().filter(|b| keep(b)).map(waiting_for).collect();
+        names.join(", ")
+    };
+    let allowed = watch.allowed().as_secs_f64();
+    if !watch.running() {
+        return format!(
+            "no sample booked for {allowed:.0} s in lockstep ({done} of {total} done; parameter \
+             `stall_timeout`): waiting for {} — is its node running, and has discovery matched \
+             its writer (`turbine topics`, `turbine nodes`)?",
+            named(&|b| b.done(monitor) == done)
+        );
+    }
+    let pace = format!(
+        "no sample booked for {allowed:.1} s in lockstep ({done} of {total} done; parameter \
+         `peer_timeout` plus twice the study's recent pace)"
+    );
+    if furthest > done {
+        format!(
+            "{pace}: lost {} — its node, its host or the link to it is gone (the others went on \
+             to sample {furthest})",
+            named(&|b| b.done(monitor) < furthest)
+        )
+    } else {
+        format!(
+            "{pace}: every turbine stopped at sample {done} ({}) — the wind replay, its host or \
+             the link to it is gone, or every turbine's",
+            named(&|_| true)
+        )
+    }
 }

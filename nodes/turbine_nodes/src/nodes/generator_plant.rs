@@ -9,6 +9,7 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
+use crate::watch::{self, ProgressWatch};
 use crate::{
     RECORDER_SILENCE, RecorderAcks, StudyParams, WRITER_LOOKUP, command_of, energy_msg, energy_qos,
     outlive_recorder, reader_qos, recorder_acks, state_msg, step_qos, topics, wind_input_of,
@@ -230,6 +231,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         Box::pin(cmd_sub.async_stream()),
         Box::pin(progress_sub.async_stream()),
     );
+    // Every node gives up on a study whose accountant has gone silent (crate::watch).
+    let mut peers = ProgressWatch::new(study.peer_timeout);
 
     let mut expected_wind = 0u64;
     // Dynamic: samples waiting for the one under way to end.
@@ -313,8 +316,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     out.step(&core, &step)?;
                 }
             }
+            _ = watch::until(peers.deadline()) => return Err(peers.lost()),
             p = progress.next() => {
                 let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow!("progress: {e:?}"))?;
+                peers.heard(&p, tokio::time::Instant::now())?;
                 if p.complete {
                     node.info("study complete");
                     // A recorder taking part gets to finish: these writers may still owe it

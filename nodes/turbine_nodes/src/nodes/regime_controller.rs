@@ -10,6 +10,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+use crate::watch::{self, ProgressWatch};
 use crate::{
     StudyParams, WRITER_LOOKUP, command_msg, energy_qos, outlive_recorder, reader_qos,
     recorder_acks, state_of, step_qos, topics, wind_qos,
@@ -74,6 +75,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let mut winds = Box::pin(wind_sub.async_stream());
     let mut states = Box::pin(state_sub.async_stream());
     let mut progress = Box::pin(progress_sub.async_stream());
+    // Every node gives up on a study whose accountant has gone silent (crate::watch).
+    let mut peers = ProgressWatch::new(study.peer_timeout);
     let mut estimates: BoxStream<'_, Result<GammaEstimate>> = match &estimate_sub {
         Some(s) => s
             .async_stream()
@@ -137,8 +140,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 let m = m.context("monitor samples ended")??;
                 by_sample.insert(m.sequence, m.gamma_hat);
             }
+            _ = watch::until(peers.deadline()) => return Err(peers.lost()),
             p = progress.next() => {
                 let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow!("progress: {e:?}"))?;
+                peers.heard(&p, tokio::time::Instant::now())?;
                 if p.complete {
                     node.info("study complete");
                     if let Some(acks) = recorder.as_mut() {

@@ -9,6 +9,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
+use crate::watch::{self, ProgressWatch};
 use crate::{
     StudyParams, WRITER_LOOKUP, energy_qos, outlive_recorder, reader_qos, recorder_acks, state_of,
     step_qos, topics,
@@ -107,6 +108,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         Box::pin(energy_sub.async_stream()),
         Box::pin(progress_sub.async_stream()),
     );
+    // Every node gives up on a study whose accountant has gone silent (crate::watch).
+    let mut peers = ProgressWatch::new(study.peer_timeout);
     // States wait for the command of the period they end; samples wait for all their states.
     let mut waiting: VecDeque<GeneratorState> = VecDeque::new();
     let mut energies_waiting: VecDeque<SampleEnergy> = VecDeque::new();
@@ -182,8 +185,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 expected_energy += 1;
                 energies_waiting.push_back(e);
             }
+            _ = watch::until(peers.deadline()) => return Err(peers.lost()),
             p = progress.next() => {
                 let (p, _) = p.context("progress stream ended")?.map_err(|e| anyhow!("progress: {e:?}"))?;
+                peers.heard(&p, tokio::time::Instant::now())?;
                 if p.complete {
                     node.info("study complete");
                     if let Some(acks) = recorder.as_mut() {

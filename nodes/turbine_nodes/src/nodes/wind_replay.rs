@@ -4,6 +4,7 @@
 
 use std::time::Duration;
 
+use crate::watch::{self, ProgressWatch};
 use crate::{
     MAX_WINDOW, StudyParams, WindParams, outlive_recorder, recorder_acks, topics, wind_qos,
 };
@@ -102,6 +103,16 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             .map_err(|e| anyhow::anyhow!("publishing wind sample {i}: {e:?}"))
     };
     let mut progress = Box::pin(progress_sub.async_stream());
+    // Every node gives up on a study whose accountant has gone silent (crate::watch).
+    let mut peers = ProgressWatch::new(study.peer_timeout);
+    let mut next_progress = async || -> Result<StudyProgress> {
+        let (m, _) = progress
+            .next()
+            .await
+            .context("study progress stream ended")?
+            .map_err(|e| anyhow::anyhow!("reading study progress: {e:?}"))?;
+        Ok(m)
+    };
     let mut next = 0u64;
     if study.paced() {
         let start = tokio::time::Instant::now();
@@ -120,6 +131,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     let sim = t0 + start.elapsed().as_secs_f64() * study.speedup;
                     let _ = clock_pub.publish(Clock { clock: Time::from_secs_f64(sim) });
                 }
+                m = next_progress() => peers.heard(&m?, tokio::time::Instant::now())?,
+                _ = watch::until(peers.deadline()) => return Err(peers.lost()),
             }
         }
     }
@@ -128,11 +141,11 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         next += 1;
     }
     loop {
-        let (m, _) = progress
-            .next()
-            .await
-            .context("study progress stream ended")?
-            .map_err(|e| anyhow::anyhow!("reading study progress: {e:?}"))?;
+        let m = tokio::select! {
+            m = next_progress() => m?,
+            _ = watch::until(peers.deadline()) => return Err(peers.lost()),
+        };
+        peers.heard(&m, tokio::time::Instant::now())?;
         if m.complete {
             node.info("study complete");
             if let Some(acks) = recorder.as_mut() {
