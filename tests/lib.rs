@@ -263,6 +263,60 @@ impl Drop for NetNs {
     }
 }
 
+/// Hosts on one LAN, as network namespaces: each has `lo` and an `eth0` (10.23.0.<i+1>/24,
+/// MULTICAST) whose other end is a port of a bridge in a namespace of its own (the switch).
+/// Dropped, every namespace goes, and their links with them.
+pub struct Lan {
+    /// The hosts, in order.
+    pub hosts: Vec<NetNs>,
+    switch: NetNs,
+}
+
+impl Lan {
+    /// `n` hosts; `None`, after saying why, where network namespaces cannot be made (not root,
+    /// no iproute2): the test that asked then has nothing to run on.
+    pub fn new(tag: &str, n: usize) -> Option<Lan> {
+        let probe = std::process::Command::new("ip")
+            .args(["netns", "list"])
+            .output();
+        let root = std::process::Command::new("id")
+            .arg("-u")
+            .output()
+            .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+        if !root || !probe.is_ok_and(|o| o.status.success()) {
+            eprintln!(
+                "SKIPPED: {tag} needs network namespaces (`ip netns`, as root): not available here"
+            );
+            return None;
+        }
+        let switch = NetNs::new(&format!("{tag}_switch"));
+        switch.run(&["ip", "link", "add", "br0", "type", "bridge"]);
+        switch.run(&["ip", "link", "set", "br0", "up"]);
+        let hosts = (0..n)
+            .map(|i| {
+                let host = NetNs::new(&format!("{tag}_host{i}"));
+                let port = format!("port{i}");
+                switch.run(&[
+                    "ip", "link", "add", &port, "type", "veth", "peer", "name", "eth0", "netns",
+                    &host.0,
+                ]);
+                switch.run(&["ip", "link", "set", &port, "master", "br0", "up"]);
+                let address = format!("10.23.0.{}/24", i + 1);
+                host.run(&["ip", "addr", "add", &address, "dev", "eth0"]);
+                host.run(&["ip", "link", "set", "eth0", "up"]);
+                host
+            })
+            .collect();
+        Some(Lan { hosts, switch })
+    }
+
+    /// Cuts host `i`'s link: its bridge port goes down, as a pulled cable.
+    pub fn cut(&self, i: usize) {
+        self.switch
+            .run(&["ip", "link", "set", &format!("port{i}"), "down"]);
+    }
+}
+
 /// A child process that is killed when dropped (a failed test leaves nothing running).
 pub struct KillOnDrop(pub std::process::Child);
 

@@ -9,6 +9,7 @@ mod faults;
 mod fleets;
 mod foxglove;
 mod hostile;
+mod hosts;
 mod interop;
 mod interrupts;
 mod live;
