@@ -14,5 +14,6 @@ mod interop;
 mod interrupts;
 mod live;
 mod nodes;
+mod security;
 mod soak;
 mod study;

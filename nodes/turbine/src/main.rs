@@ -59,6 +59,43 @@ enum Command {
     /// Bag maintenance: `info`, `reindex` (like `ros2 bag`).
     #[command(subcommand)]
     Bag(bag_cmd::BagCommand),
+    /// SROS2 keystores and enclaves for DDS Security (like `ros2 security`).
+    #[command(subcommand)]
+    Security(SecurityCommand),
+}
+
+/// `turbine security …`.
+#[derive(Subcommand)]
+enum SecurityCommand {
+    /// Create a keystore: its CA, and the domain's governance signed by it (like `ros2
+    /// security create_keystore`).
+    CreateKeystore {
+        /// The keystore directory (created; an existing keystore is not overwritten).
+        dir: std::path::PathBuf,
+    },
+    /// Create an enclave in a keystore: key, certificate and signed permissions of one node
+    /// (like `ros2 security create_enclave`). A node's enclave is its fully qualified name.
+    CreateEnclave {
+        /// The keystore directory.
+        dir: std::path::PathBuf,
+        /// The enclave, e.g. /turbine/generator_plant.
+        enclave: String,
+    },
+}
+
+fn security(command: &SecurityCommand) -> anyhow::Result<()> {
+    use turbine_ros::security::keystore;
+    match command {
+        SecurityCommand::CreateKeystore { dir } => {
+            keystore::create_keystore(dir)?;
+            println!("keystore created in {}", dir.display());
+        }
+        SecurityCommand::CreateEnclave { dir, enclave } => {
+            let at = keystore::create_enclave(dir, enclave)?;
+            println!("enclave {enclave} created in {}", at.display());
+        }
+    }
+    Ok(())
 }
 
 #[derive(Subcommand)]
@@ -218,6 +255,7 @@ fn main() -> ExitCode {
         Command::Record(a) => bag_cmd::record(&a),
         Command::Report(a) => bag_cmd::report(&a),
         Command::Bag(c) => bag_cmd::bag(&c),
+        Command::Security(c) => security(&c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -207,7 +207,7 @@ pub fn main() -> ExitCode {
 /// Runs the nodes on one participant until all have finished (Ok) or one has failed (its error,
 /// in the context of its fully qualified name).
 pub async fn run(args: ContainerArgs) -> anyhow::Result<()> {
-    let context = own_context()?;
+    let context = own_context(args.own.enclave.as_deref())?;
     let container =
         RosNode::start_on(Some(&context), DEFAULT_NAME, args.own, &mut []).context("container")?;
     let (stop, stop_rx) = tokio::sync::watch::channel(false);

@@ -8,7 +8,8 @@
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
 //!   typed publishers and subscriptions;
 //! - [`graph`]: the ROS graph from DDS discovery (topics, types, offered QoS, nodes of
-//!   `ros_discovery_info`) and [`tools`]: the tool node the `turbine` commands use.
+//!   `ros_discovery_info`) and [`tools`]: the tool node the `turbine` commands use;
+//! - [`security`]: DDS Security as SROS2 configures it, and SROS2 keystores.
 //!
 //! The ROS distribution is chosen at build time: feature `jazzy` (default; Iron and later) or
 //! `humble` (Humble and earlier), which sets the Gid size that `ros2 node list` expects in
@@ -21,6 +22,7 @@ pub mod inbound;
 pub mod launch;
 pub mod names;
 pub mod node;
+pub mod security;
 pub mod tools;
 
 #[cfg(all(feature = "humble", feature = "jazzy"))]

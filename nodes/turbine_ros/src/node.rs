@@ -19,6 +19,8 @@ use crate::args::{ArgsError, RosArgs};
 use crate::discovery::{Discovery, DiscoveryError};
 use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
 use crate::names::NodeIdentity;
+use crate::security::{Secured, SecurityEnv, SecurityError};
+use ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles;
 use turbine_interfaces::DiagnosticArray;
 
 pub use ros2_client::qos;
@@ -53,6 +55,9 @@ pub enum NodeError {
     /// DDS refused.
     #[error("DDS: {0}")]
     Dds(String),
+    /// The security environment or the enclave is wrong.
+    #[error(transparent)]
+    Security(#[from] SecurityError),
 }
 
 /// The standard parameters every ROS 2 node has.
@@ -93,12 +98,29 @@ pub fn domain_id_from_env() -> Result<u16, NodeError> {
 }
 
 /// A DDS participant of its own on `ROS_DOMAIN_ID`, with the discovery range of the
-/// environment ([`Discovery::from_env`]), as the ros2-client Context of one process.
-pub fn own_context() -> Result<Context, NodeError> {
+/// environment ([`Discovery::from_env`]) and, with `ROS_SECURITY_ENABLE=true`, DDS Security
+/// from the enclave `enclave` (`-e`; see [`crate::security`]), as the ros2-client Context of
+/// one process.
+pub fn own_context(enclave: Option<&str>) -> Result<Context, NodeError> {
     let domain = domain_id_from_env()?;
-    let participant = Discovery::from_env()?
-        .participant(domain)
-        .map_err(NodeError::Dds)?;
+    let mut builder = Discovery::from_env()?.participant_builder(domain);
+    match SecurityEnv::from_env()?.secured(enclave)? {
+        Secured::Off => {}
+        Secured::With(dir) => {
+            builder = builder.builtin_security(
+                DomainParticipantSecurityConfigFiles::with_ros_default_names(dir, String::new()),
+            );
+        }
+        // As rcl: Permissive runs without, and says so.
+        Secured::Unsecured(why) => {
+            eprintln!(
+                "[WARN] security: {why}: running unsecured (ROS_SECURITY_STRATEGY=Permissive)"
+            )
+        }
+    }
+    let participant = builder
+        .build()
+        .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
     Context::from_domain_participant(participant).map_err(|e| NodeError::Dds(format!("{e:?}")))
 }
 
@@ -423,7 +445,7 @@ impl RosNode {
         }
         let context = match context {
             Some(c) => c.clone(),
-            None => own_context()?,
+            None => own_context(args.enclave.as_deref())?,
         };
         let mut declared: Vec<(String, RosParamValue)> = vec![(
             "use_sim_time".to_string(),

@@ -31,7 +31,7 @@ fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
 impl ToolNode {
     /// Starts a node named `name` (in `/`), its spinner on the current tokio runtime.
     pub fn start(name: &str) -> Result<Self, NodeError> {
-        let context = crate::node::own_context()?;
+        let context = crate::node::own_context(None)?;
         let node_name = NodeName::new("/", &format!("{name}_{}", std::process::id()))
             .map_err(dds("node name"))?;
         let mut node = context
