@@ -156,7 +156,8 @@ pub fn data_file(name: &str) -> PathBuf {
 }
 
 /// Builds the workspace binaries (once per test process) and returns the directory holding them:
-/// the dev profile's, or the release profile's with `TURBINE_TEST_PROFILE=release` (scripts/soak).
+/// the dev profile's, or the release profile's with `TURBINE_TEST_PROFILE=release` (scripts/soak);
+/// with the cargo features in `TURBINE_TEST_FEATURES` (scripts/test-security: DDS Security).
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
@@ -174,6 +175,12 @@ pub fn bin_dir() -> &'static Path {
                 "--bins",
             ])
             .args(release.then_some("--release"))
+            .args(
+                std::env::var("TURBINE_TEST_FEATURES")
+                    .ok()
+                    .filter(|f| !f.is_empty())
+                    .map(|f| format!("--features={f}")),
+            )
             .status()
             .expect("cargo runs");
         assert!(status.success(), "building the binaries failed");

@@ -1,12 +1,19 @@
 //! DDS Security as SROS2 sets it up: a keystore and enclaves from `turbine security`, the
 //! `ROS_SECURITY_*` environment, a secured publisher that only secured participants see, and
 //! Enforce refusing a participant without its enclave. ROS domain 183.
+//!
+//! The tests under `cfg(feature = "security")` need the binaries built with DDS Security (feature
+//! `turbine/security`): `scripts/test-security` runs them. The others run in every build.
 
 use std::path::Path;
+#[cfg(feature = "security")]
 use std::process::Stdio;
+#[cfg(feature = "security")]
 use std::time::Duration;
 
-use turbine_tests::{KillOnDrop, command, stderr, stdout, turbine, wait_timeout};
+#[cfg(feature = "security")]
+use turbine_tests::{KillOnDrop, stdout, wait_timeout};
+use turbine_tests::{command, stderr, turbine};
 
 const DOMAIN: &str = "183";
 
@@ -19,6 +26,7 @@ fn secured(bin: &str, keystore: &Path) -> std::process::Command {
     c
 }
 
+#[cfg(feature = "security")]
 #[test]
 fn a_secured_publisher_is_seen_by_its_keystore_only() {
     let dir = tempfile::tempdir().unwrap();
@@ -94,7 +102,6 @@ fn a_secured_publisher_is_seen_by_its_keystore_only() {
 
 #[test]
 fn bad_security_settings_are_named() {
-    let dir = tempfile::tempdir().unwrap();
     let cases: [(&[(&str, &str)], &str); 3] = [
         (
             &[("ROS_SECURITY_ENABLE", "yes")],
@@ -125,7 +132,52 @@ fn bad_security_settings_are_named() {
         assert_eq!(o.status.code(), Some(1), "{vars:?}");
         assert!(stderr(&o).contains(expected), "{vars:?}: {}", stderr(&o));
     }
-    // The keystore tools.
+}
+
+/// A build without DDS Security refuses to run a participant that is asked to be secured.
+#[cfg(not(feature = "security"))]
+#[test]
+fn a_build_without_security_refuses_security_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let enclave = dir.path().join("enclaves/wind_replay");
+    std::fs::create_dir_all(&enclave).unwrap();
+    for f in [
+        "identity_ca.cert.pem",
+        "cert.pem",
+        "key.pem",
+        "permissions_ca.cert.pem",
+        "governance.p7s",
+        "permissions.p7s",
+    ] {
+        std::fs::write(enclave.join(f), "").unwrap();
+    }
+    let o = secured("wind_replay", dir.path())
+        .args(["--ros-args", "-e", "/wind_replay"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("this build has no DDS Security"),
+        "{}",
+        stderr(&o)
+    );
+    let o = turbine(&[
+        "security",
+        "create-keystore",
+        dir.path().join("ks").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("this build has no DDS Security"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[cfg(feature = "security")]
+#[test]
+fn the_keystore_tools_name_their_misuse() {
+    let dir = tempfile::tempdir().unwrap();
     let ks = dir.path().join("ks");
     let o = turbine(&["security", "create-enclave", ks.to_str().unwrap(), "/a"]);
     assert_eq!(o.status.code(), Some(1));

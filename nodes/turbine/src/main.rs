@@ -83,6 +83,14 @@ enum SecurityCommand {
     },
 }
 
+#[cfg(not(feature = "security"))]
+fn security(_: &SecurityCommand) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this build has no DDS Security: build with `cargo build --release --features turbine/security` (OpenSSL's headers needed)"
+    )
+}
+
+#[cfg(feature = "security")]
 fn security(command: &SecurityCommand) -> anyhow::Result<()> {
     use turbine_ros::security::keystore;
     match command {

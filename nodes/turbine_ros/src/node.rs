@@ -20,7 +20,6 @@ use crate::discovery::{Discovery, DiscoveryError};
 use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
 use crate::names::NodeIdentity;
 use crate::security::{Secured, SecurityEnv, SecurityError};
-use ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles;
 use turbine_interfaces::DiagnosticArray;
 
 pub use ros2_client::qos;
@@ -103,14 +102,21 @@ pub fn domain_id_from_env() -> Result<u16, NodeError> {
 /// one process.
 pub fn own_context(enclave: Option<&str>) -> Result<Context, NodeError> {
     let domain = domain_id_from_env()?;
+    #[cfg_attr(not(feature = "security"), allow(unused_mut))]
     let mut builder = Discovery::from_env()?.participant_builder(domain);
     match SecurityEnv::from_env()?.secured(enclave)? {
         Secured::Off => {}
+        #[cfg(feature = "security")]
         Secured::With(dir) => {
             builder = builder.builtin_security(
-                DomainParticipantSecurityConfigFiles::with_ros_default_names(dir, String::new()),
+                ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                    dir,
+                    String::new(),
+                ),
             );
         }
+        #[cfg(not(feature = "security"))]
+        Secured::With(_) => return Err(SecurityError::NotBuilt.into()),
         // As rcl: Permissive runs without, and says so.
         Secured::Unsecured(why) => {
             eprintln!(

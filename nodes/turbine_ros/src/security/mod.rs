@@ -9,11 +9,16 @@
 //! enclave is `ROS_SECURITY_ENCLAVE_OVERRIDE`, else `--ros-args -e/--enclave`, else `/`, and
 //! lives in `<keystore>/enclaves/<enclave>`. Values rcl would silently ignore (`ENABLE=yes`,
 //! `STRATEGY=strict`) are named errors here.
+//!
+//! The participant side and the keystore need the cargo feature `security` (RustDDS's
+//! security plugins, OpenSSL); a build without it reads the environment all the same and
+//! refuses `ROS_SECURITY_ENABLE=true` by name rather than run unsecured.
 
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+#[cfg(feature = "security")]
 pub mod keystore;
 
 /// The files of an enclave, as rmw_dds_common names them (RustDDS's ROS default names).
@@ -65,6 +70,11 @@ pub enum SecurityError {
         /// The missing file.
         missing: String,
     },
+    /// Security asked of a build without it.
+    #[error(
+        "ROS_SECURITY_ENABLE=true, but this build has no DDS Security (build with `--features turbine/security`, or run `scripts/test-security`)"
+    )]
+    NotBuilt,
     /// An enclave name that is no absolute ROS name.
     #[error("enclave `{0}`: must be an absolute name such as /turbine/generator_plant")]
     BadEnclave(String),
