@@ -1,6 +1,9 @@
 //! DDS Security as SROS2 sets it up: a keystore and enclaves from `turbine security`, the
-//! `ROS_SECURITY_*` environment, a secured publisher that only secured participants see, and
-//! Enforce refusing a participant without its enclave. ROS domain 183.
+//! `ROS_SECURITY_*` environment, a secured publisher that only secured participants see,
+//! Enforce refusing a participant without its enclave, per-node permissions, and a secured
+//! lockstep study (`turbine launch … keystore:=DIR`) that equals the unsecured one while
+//! participants without certificates get nothing of it and reach none of its nodes. ROS
+//! domain 183.
 //!
 //! The tests under `cfg(feature = "security")` need the binaries built with DDS Security (feature
 //! `turbine/security`): `scripts/test-security` runs them. The others run in every build.
@@ -12,7 +15,10 @@ use std::process::Stdio;
 use std::time::Duration;
 
 #[cfg(feature = "security")]
-use turbine_tests::{KillOnDrop, stdout, wait_timeout};
+use turbine_tests::{
+    KillOnDrop, assert_results_match, forward_lines, launch_file, python, stdout, wait_for_line,
+    wait_timeout, workspace_root,
+};
 use turbine_tests::{command, stderr, turbine};
 
 const DOMAIN: &str = "183";
@@ -172,6 +178,17 @@ fn a_build_without_security_refuses_security_by_name() {
         "{}",
         stderr(&o)
     );
+    // A secured launch is refused before anything starts.
+    let launch_file = turbine_tests::launch_file("turbine.launch.yaml");
+    let keystore = format!("keystore:={}", dir.path().display());
+    let o = turbine(&["launch", &launch_file, &keystore]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("keystore:=") && e.contains("this build has no DDS Security"),
+        "{e}"
+    );
+    assert!(!e.contains("[launch] started"), "{e}");
 }
 
 #[cfg(feature = "security")]
@@ -201,4 +218,197 @@ fn the_keystore_tools_name_their_misuse() {
         "{}",
         stderr(&o)
     );
+}
+
+/// The enclaves `turbine launch FILE keystore:=DIR` asks for when they are missing: it names
+/// each with the command that creates it; running those commands makes the keystore complete.
+#[cfg(feature = "security")]
+fn create_the_enclaves_the_launch_names(file: &str, keystore: &Path, expected: usize) {
+    let o = command("turbine")
+        .arg("launch")
+        .arg(launch_file(file))
+        .arg(format!("keystore:={}", keystore.display()))
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(&format!(
+            "{expected} of the launch's enclaves are missing or incomplete"
+        )),
+        "{e}"
+    );
+    let commands: Vec<Vec<&str>> = e
+        .lines()
+        .map(str::trim)
+        .filter(|l| l.starts_with("turbine security create-enclave"))
+        .map(|l| {
+            l.split_whitespace()
+                .skip(1)
+                .take_while(|w| *w != "#")
+                .collect()
+        })
+        .collect();
+    assert_eq!(commands.len(), expected, "{e}");
+    for argv in commands {
+        let o = turbine(&argv);
+        assert!(o.status.success(), "{argv:?}: {}", stderr(&o));
+    }
+}
+
+#[cfg(feature = "security")]
+#[test]
+fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
+    use std::sync::mpsc;
+
+    let dir = tempfile::tempdir().unwrap();
+    let ks = dir.path().join("keystore");
+    let o = turbine(&["security", "create-keystore", ks.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    create_the_enclaves_the_launch_names("turbine.launch.yaml", &ks, 5);
+    // Every node gets its enclave and the security environment.
+    let keystore = format!("keystore:={}", ks.display());
+    let o = turbine(&[
+        "launch",
+        "--dry-run",
+        &launch_file("turbine.launch.yaml"),
+        &keystore,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let plan = stdout(&o);
+    for node in [
+        "wind_replay",
+        "regime_controller",
+        "generator_plant",
+        "torque_monitor",
+        "energy_accountant",
+    ] {
+        assert!(plan.contains(&format!("-e /turbine/{node}\n")), "{plan}");
+    }
+    assert_eq!(
+        plan.matches(&format!(
+            "ROS_SECURITY_KEYSTORE={} ROS_SECURITY_ENABLE=true ROS_SECURITY_STRATEGY=Enforce",
+            ks.display()
+        ))
+        .count(),
+        5,
+        "{plan}"
+    );
+
+    // Exact permissions. With the plant's enclave a controller may not even read the state
+    // (the plant publishes it); with the recorder's (it reads every topic) it reads all it
+    // needs and is refused exactly its torque command writer.
+    let o = turbine(&[
+        "security",
+        "create-enclave",
+        ks.to_str().unwrap(),
+        "/turbine/bag_recorder",
+    ]);
+    assert!(
+        stdout(&o).contains("the topics of bag_recorder"),
+        "{}",
+        stdout(&o)
+    );
+    for (enclave, refused) in [
+        (
+            "/turbine/generator_plant",
+            "create a DataReader to topic rt/turbine/generator_state",
+        ),
+        (
+            "/turbine/bag_recorder",
+            "create a DataWriter to topic rt/turbine/torque_command",
+        ),
+    ] {
+        let o = secured("regime_controller", &ks)
+            .args(["--ros-args", "-r", "__ns:=/turbine", "-e", enclave])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{enclave}");
+        let e = stderr(&o);
+        assert!(
+            e.contains(&format!(
+                "not allowed by security: Not allowed to {refused}"
+            )),
+            "{enclave}: {e}"
+        );
+    }
+
+    // Strangers without certificates: the Cyclone DDS peer, publishing undecodable samples at
+    // 50 Hz on wind, generator_state and torque_command (an unsecured study drops and counts
+    // them: hostile.rs), and our own `turbine echo` of the plant's sample_energy.
+    let peer = std::process::Command::new(python())
+        .arg(workspace_root().join("tests/interop/cyclone_peer.py"))
+        .args([
+            "garbage",
+            "--ns",
+            "/turbine",
+            "--rate",
+            "50",
+            "--timeout",
+            "120",
+        ])
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut peer = KillOnDrop(peer);
+    let (tx, rx) = mpsc::channel();
+    forward_lines(peer.0.stdout.take().unwrap(), tx.clone());
+    forward_lines(peer.0.stderr.take().unwrap(), tx);
+    let mut peer_lines = Vec::new();
+    wait_for_line(&rx, &mut peer_lines, "EVENT ready", Duration::from_secs(60));
+    let echo = std::thread::spawn(|| {
+        // Once the study runs (its nodes start within about 2 s).
+        std::thread::sleep(Duration::from_secs(2));
+        command("turbine")
+            .args([
+                "echo",
+                "/turbine/sample_energy",
+                "--count",
+                "1",
+                "--timeout",
+                "5",
+            ])
+            .env("ROS_DOMAIN_ID", DOMAIN)
+            .output()
+            .unwrap()
+    });
+
+    let samples = 288;
+    let r = crate::nodes::launch(
+        "turbine.launch.yaml",
+        DOMAIN.parse().unwrap(),
+        &[
+            format!("max_samples:={samples}"),
+            "gamma:=0.9".into(),
+            "method:=dynamic".into(),
+            format!("keystore:={}", ks.display()),
+        ],
+        Duration::from_secs(300),
+    );
+    crate::nodes::check_execution(&r, 1, "in-process");
+    let expected = crate::nodes::in_process(samples, &["--gamma", "0.9", "--method", "dynamic"]);
+    assert_results_match(&r, &expected, 1e-9);
+    // Nothing the peer sent reached a node: no undecodable sample was counted anywhere.
+    let undecodable = &r["execution"]["undecodable"];
+    assert!(
+        undecodable.as_array().is_none_or(|a| a.is_empty()),
+        "the stranger's samples reached the study: {undecodable}"
+    );
+    // The echo found no writer of the plant's energy samples.
+    let o = echo.join().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    assert!(stdout(&o).is_empty(), "{}", stdout(&o));
+    assert!(stderr(&o).contains("no publisher found"), "{}", stderr(&o));
+    // The peer's writers never matched a reader of the study.
+    while let Ok(l) = rx.try_recv() {
+        peer_lines.push(l);
+    }
+    let matched: Vec<&String> = peer_lines
+        .iter()
+        .filter(|l| l.starts_with("EVENT matched") && !l.ends_with(" 0"))
+        .collect();
+    assert!(matched.is_empty(), "{matched:?}");
 }

@@ -30,6 +30,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use turbine_ros::discovery::Discovery;
 use turbine_ros::launch::{Executable, LaunchPlan, ProcessSpec, load, parse_launch_args};
+use turbine_ros::security::{SecurityEnv, Strategy};
 
 use crate::live::{Progress, ProgressEvent, progress_line, watch_study_progress};
 
@@ -50,6 +51,7 @@ pub enum ProgressMode {
 }
 
 /// How to launch.
+#[derive(Clone, Copy)]
 pub struct Options {
     /// Print the plan instead of running it.
     pub dry_run: bool,
@@ -175,12 +177,15 @@ fn progress_shown(options: &Options) -> bool {
 
 /// Starts the progress display if it is to be shown: returns the console to print through and
 /// the latest progress line (for the end of the run).
-fn start_progress(options: &Options) -> (Console, Option<Arc<std::sync::Mutex<Option<String>>>>) {
+fn start_progress(
+    options: &Options,
+    security: Option<SecurityEnv>,
+) -> (Console, Option<Arc<std::sync::Mutex<Option<String>>>>) {
     use std::io::IsTerminal;
     let terminal = std::io::stderr().is_terminal();
-    if !progress_shown(options) {
+    let Some(security) = security.filter(|_| progress_shown(options)) else {
         return (Console::default(), None);
-    }
+    };
     let bar = terminal.then(|| {
         let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
         // No drawn bar: the line (percentage included) fits 80 columns as it is.
@@ -201,7 +206,7 @@ fn start_progress(options: &Options) -> (Console, Option<Arc<std::sync::Mutex<Op
         first: None,
         printed_end: false,
     };
-    watch_study_progress(move |e| display.on(e));
+    watch_study_progress(security, move |e| display.on(e));
     (Console { bar }, Some(last))
 }
 
@@ -376,11 +381,42 @@ fn describe(status: &ExitStatus) -> String {
 /// The container executable `turbine launch` runs a `node_container` with.
 const CONTAINER_EXEC: &str = "turbine_container";
 
+/// The enclave a secured launch's progress participant uses, when the keystore has it.
+const LAUNCHER_ENCLAVE: &str = "/turbine_launch";
+
 /// Loads a launch file and checks its containers: each is `turbine_container`, each composable
-/// node a plugin of the registry (`turbine_nodes::plugins`), before anything starts.
-pub fn plan(file: &Path, args: &[String]) -> Result<LaunchPlan> {
-    let args = parse_launch_args(args).map_err(anyhow::Error::msg)?;
-    let plan = load(file, &args, &find_pkg_share)?;
+/// node a plugin of the registry (`turbine_nodes::plugins`), before anything starts. Returns
+/// the plan and the keystore of the launcher's own `keystore:=DIR` argument (not the launch
+/// file's: every launch takes it), with which every ROS process is secured — after checking
+/// that the keystore holds every enclave the processes need, naming the commands that create
+/// the missing ones.
+fn plan(file: &Path, args: &[String]) -> Result<(LaunchPlan, Option<PathBuf>)> {
+    let mut args = parse_launch_args(args).map_err(anyhow::Error::msg)?;
+    let keystore = match args.iter().position(|(name, _)| name == "keystore") {
+        Some(i) => {
+            let dir = PathBuf::from(args.remove(i).1);
+            if !cfg!(feature = "security") {
+                bail!(
+                    "keystore:={}: {}",
+                    dir.display(),
+                    turbine_ros::security::SecurityError::NotBuilt
+                );
+            }
+            if !dir.join("enclaves").is_dir() {
+                bail!(
+                    "keystore:={}: not a keystore (no enclaves/; create one with `turbine security create-keystore {}`)",
+                    dir.display(),
+                    dir.display()
+                );
+            }
+            Some(
+                std::path::absolute(&dir)
+                    .with_context(|| format!("keystore:={}", dir.display()))?,
+            )
+        }
+        None => None,
+    };
+    let mut plan = load(file, &args, &find_pkg_share)?;
     for p in plan.processes.iter().filter(|p| p.is_container()) {
         let exec = match &p.executable {
             Executable::Node { exec, .. } => exec.as_str(),
@@ -409,12 +445,59 @@ pub fn plan(file: &Path, args: &[String]) -> Result<LaunchPlan> {
             }
         }
     }
-    Ok(plan)
+    if let Some(keystore) = &keystore {
+        let enforce = enforce_with(keystore, None);
+        let mut missing = Vec::new();
+        for used in plan.use_keystore(keystore) {
+            if enforce.secured(Some(&used.enclave)).is_err() {
+                let nodes: Vec<&str> = used
+                    .plugins
+                    .iter()
+                    .filter_map(|p| turbine_nodes::plugins::find(p).map(|p| p.executable))
+                    .collect();
+                let nodes = if nodes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" --nodes {}", nodes.join(","))
+                };
+                let whose = if used.label == used.enclave {
+                    String::new()
+                } else {
+                    format!("    # {}", used.label)
+                };
+                missing.push(format!(
+                    "  turbine security create-enclave {} {}{nodes}{whose}",
+                    keystore.display(),
+                    used.enclave,
+                ));
+            }
+        }
+        if !missing.is_empty() {
+            bail!(
+                "{}: keystore:={}: {} of the launch's enclaves are missing or incomplete; create them with\n{}",
+                file.display(),
+                keystore.display(),
+                missing.len(),
+                missing.join("\n")
+            );
+        }
+    }
+    Ok((plan, keystore))
+}
+
+/// Security on, Enforce, with `keystore` (and the enclave `enclave`, if any).
+fn enforce_with(keystore: &Path, enclave: Option<&str>) -> SecurityEnv {
+    SecurityEnv {
+        enabled: true,
+        strategy: Strategy::Enforce,
+        keystore: Some(keystore.to_path_buf()),
+        enclave_override: enclave.map(String::from),
+    }
 }
 
 /// Runs a launch file to the end.
 pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
-    let plan = plan(file, args)?;
+    let (plan, keystore) = plan(file, args)?;
     if plan.processes.is_empty() {
         bail!("{}: nothing to launch", file.display());
     }
@@ -440,6 +523,10 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
                 p.args.join(" "),
                 argv.join(" ")
             );
+            if !p.env.is_empty() {
+                let env: Vec<String> = p.env.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                println!("  env: {}", env.join(" "));
+            }
             let show = |name: String, y: &str| {
                 println!("  {name}:\n{}", y.trim_end().replace('\n', "\n    "));
             };
@@ -454,6 +541,29 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
         }
         return Ok(());
     }
+    // The progress participant of a secured launch needs an enclave of the keystore too.
+    let progress_security = match &keystore {
+        None => Some(SecurityEnv::from_env()?),
+        Some(ks) => {
+            let security = enforce_with(ks, Some(LAUNCHER_ENCLAVE));
+            if security.secured(None).is_ok() {
+                Some(security)
+            } else {
+                if progress_shown(options) {
+                    eprintln!(
+                        "[launch] no progress display: keystore {} has no enclave {LAUNCHER_ENCLAVE} for it (`turbine security create-enclave {} {LAUNCHER_ENCLAVE}`)",
+                        ks.display(),
+                        ks.display()
+                    );
+                }
+                None
+            }
+        }
+    };
+    let options = &Options {
+        quiet: options.quiet || progress_security.is_none(),
+        ..*options
+    };
     // Refuse a plan whose participants could not all meet, before anything starts.
     let participants = plan.processes.len() + usize::from(progress_shown(options));
     let containers = plan.processes.iter().filter(|p| p.is_container()).count();
@@ -470,7 +580,7 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
         .prefix("turbine_launch_")
         .tempdir()
         .context("creating a directory for the launch parameters")?;
-    let (console, last_progress) = start_progress(options);
+    let (console, last_progress) = start_progress(options, progress_security);
     let result = supervise(&plan, params_dir.path(), &interrupted, &console);
     if let Some(bar) = &console.bar {
         bar.finish_and_clear();

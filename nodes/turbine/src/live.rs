@@ -20,6 +20,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use turbine_interfaces::{self as msg, RosMessage};
 use turbine_ros::graph::{Offered, TopicInfo};
+use turbine_ros::security::SecurityEnv;
 use turbine_ros::tools::ToolNode;
 
 // --------------------------------------------------------------------------------------------
@@ -946,15 +947,19 @@ pub enum ProgressEvent {
 
 /// Starts a thread with one more DDS participant (a hidden tool node) that waits for a
 /// publisher of `turbine_msgs/msg/StudyProgress` (`/study_progress` preferred; any namespace),
-/// follows it and hands every message to `sink`, until the study is complete.
-pub fn watch_study_progress(mut sink: impl FnMut(ProgressEvent) + Send + 'static) {
+/// follows it and hands every message to `sink`, until the study is complete. `security`: the
+/// participant's DDS Security settings (the launcher's own, or those of its `keystore:=`).
+pub fn watch_study_progress(
+    security: SecurityEnv,
+    mut sink: impl FnMut(ProgressEvent) + Send + 'static,
+) {
     std::thread::spawn(move || {
         let result = (|| -> Result<()> {
             let runtime = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
                 .build()?;
             runtime.block_on(async {
-                let mut tool = ToolNode::start("_turbine_launch")?;
+                let mut tool = ToolNode::start_secured("_turbine_launch", &security)?;
                 let wanted = msg::StudyProgress::full_name();
                 let info = loop {
                     let mut found: Vec<TopicInfo> = tool

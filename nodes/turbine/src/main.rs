@@ -74,12 +74,19 @@ enum SecurityCommand {
         dir: std::path::PathBuf,
     },
     /// Create an enclave in a keystore: key, certificate and signed permissions of one node
-    /// (like `ros2 security create_enclave`). A node's enclave is its fully qualified name.
+    /// (like `ros2 security create_enclave`). A node's enclave is its fully qualified name; its
+    /// permissions allow exactly the topics that node uses (an enclave that names no node of
+    /// ours, e.g. /echo, gets a tool's: read everything, publish none of a study's topics).
     CreateEnclave {
         /// The keystore directory.
         dir: std::path::PathBuf,
         /// The enclave, e.g. /turbine/generator_plant.
         enclave: String,
+        /// The executables whose topics it is granted (a container's nodes share one
+        /// participant, hence one enclave), e.g. generator_plant,regime_controller. Default:
+        /// the node the enclave's last name is.
+        #[arg(long, value_delimiter = ',')]
+        nodes: Vec<String>,
     },
 }
 
@@ -98,9 +105,21 @@ fn security(command: &SecurityCommand) -> anyhow::Result<()> {
             keystore::create_keystore(dir)?;
             println!("keystore created in {}", dir.display());
         }
-        SecurityCommand::CreateEnclave { dir, enclave } => {
-            let at = keystore::create_enclave(dir, enclave)?;
-            println!("enclave {enclave} created in {}", at.display());
+        SecurityCommand::CreateEnclave {
+            dir,
+            enclave,
+            nodes,
+        } => {
+            let (grant, granted) = turbine_nodes::plugins::grant_for(enclave, nodes)
+                .map_err(|e| anyhow::anyhow!("--nodes: {e}"))?;
+            let at = keystore::create_enclave(dir, enclave, &grant)?;
+            let whose = if granted.is_empty() {
+                "a tool's permissions: subscribe everything, publish none of a study's topics"
+                    .to_string()
+            } else {
+                format!("the topics of {}", granted.join(", "))
+            };
+            println!("enclave {enclave} created in {} ({whose})", at.display());
         }
     }
     Ok(())

@@ -43,6 +43,8 @@ pub mod topics {
     pub const MONITOR_SAMPLE: &str = "monitor_sample";
     /// ROS diagnostics (`diagnostic_msgs/msg/DiagnosticArray`), as `diagnostic_updater` uses.
     pub const DIAGNOSTICS: &str = "/diagnostics";
+    /// Every node's counts of undecodable samples (nodes → accountant, users).
+    pub const UNDECODABLE: &str = turbine_ros::inbound::UNDECODABLE_TOPIC;
 
     /// Topic `topic` of the turbine in namespace `ns` (`/gamma_0_9`, `sample_energy` →
     /// `/gamma_0_9/sample_energy`); an empty `ns` leaves `topic` as it is, so that a relative

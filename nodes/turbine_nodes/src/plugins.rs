@@ -7,8 +7,10 @@
 use futures::future::LocalBoxFuture;
 use turbine_ros::args::RosArgs;
 use turbine_ros::node::NodeHost;
+use turbine_ros::security::Grant;
 
 use crate::nodes;
+use crate::topics::*;
 
 /// A node's body: started on the host with its arguments, run to the end.
 pub type NodeBody = for<'a> fn(RosArgs, &'a NodeHost) -> LocalBoxFuture<'a, anyhow::Result<()>>;
@@ -24,8 +26,20 @@ pub struct Plugin {
     /// The node handles Ctrl-C / SIGTERM itself (through [`NodeHost::interruption`]) instead
     /// of being stopped by them.
     pub handles_signals: bool,
+    /// The topics it publishes (names as the node uses them, before its namespace and remaps).
+    pub publishes: &'static [&'static str],
+    /// The topics it subscribes.
+    pub subscribes: &'static [&'static str],
     /// The body.
     pub run: NodeBody,
+}
+
+impl Plugin {
+    /// What its DDS Security permissions allow: exactly its topics (in any namespace) and what
+    /// every ROS node does besides (see [`Grant::node`]).
+    pub fn grant(&self) -> Grant {
+        Grant::node(self.publishes, self.subscribes)
+    }
 }
 
 macro_rules! body {
@@ -44,6 +58,8 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "wind_replay",
         description: "replays the wind series and /clock, flow-controlled by the accountant",
         handles_signals: false,
+        publishes: &[WIND, CLOCK],
+        subscribes: &[STUDY_PROGRESS, RECORD_ACK],
         run: body!(wind_replay),
     },
     Plugin {
@@ -51,6 +67,15 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "regime_controller",
         description: "the MPPT / regime controller of one turbine",
         handles_signals: false,
+        publishes: &[TORQUE_COMMAND],
+        subscribes: &[
+            WIND,
+            GENERATOR_STATE,
+            STUDY_PROGRESS,
+            GAMMA_ESTIMATE,
+            MONITOR_SAMPLE,
+            RECORD_ACK,
+        ],
         run: body!(regime_controller),
     },
     Plugin {
@@ -58,6 +83,8 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "generator_plant",
         description: "the drive train with the torque deviation factor gamma",
         handles_signals: false,
+        publishes: &[GENERATOR_STATE, SAMPLE_ENERGY],
+        subscribes: &[WIND, TORQUE_COMMAND, STUDY_PROGRESS, RECORD_ACK],
         run: body!(generator_plant),
     },
     Plugin {
@@ -65,6 +92,14 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "torque_monitor",
         description: "estimates gamma from speed, torque reference and metered power; alarms on /diagnostics",
         handles_signals: false,
+        publishes: &[GAMMA_ESTIMATE, MONITOR_SAMPLE, DIAGNOSTICS],
+        subscribes: &[
+            GENERATOR_STATE,
+            TORQUE_COMMAND,
+            SAMPLE_ENERGY,
+            STUDY_PROGRESS,
+            RECORD_ACK,
+        ],
         run: body!(torque_monitor),
     },
     Plugin {
@@ -72,6 +107,8 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "energy_accountant",
         description: "books every turbine's energy, drives the flow control, writes the report",
         handles_signals: false,
+        publishes: &[ENERGY, STUDY_PROGRESS],
+        subscribes: &[SAMPLE_ENERGY, MONITOR_SAMPLE, UNDECODABLE, RECORD_ACK],
         run: body!(energy_accountant),
     },
     Plugin {
@@ -79,6 +116,8 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "bag_recorder",
         description: "records the study into a rosbag2 bag (MCAP), losing nothing",
         handles_signals: true,
+        publishes: &[RECORD_ACK],
+        subscribes: &["*"],
         run: body!(bag_recorder),
     },
     Plugin {
@@ -86,6 +125,16 @@ pub const PLUGINS: &[Plugin] = &[
         executable: "foxglove_bridge",
         description: "serves the study's topics to Foxglove over WebSocket",
         handles_signals: false,
+        publishes: &[],
+        subscribes: &[
+            WIND,
+            CLOCK,
+            GENERATOR_STATE,
+            TORQUE_COMMAND,
+            SAMPLE_ENERGY,
+            ENERGY,
+            STUDY_PROGRESS,
+        ],
         run: body!(foxglove_bridge),
     },
 ];
@@ -107,6 +156,36 @@ pub fn names() -> String {
         .map(|p| p.name)
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// The permissions of enclave `enclave` (`/turbine_0/generator_plant`): those of the plugins
+/// whose executables `nodes` names (a container's nodes share its participant), else of the
+/// node its last name is, else a tool's ([`Grant::tool`]: reads everything, writes none of a
+/// study's topics). Also returns the executables granted (none: a tool).
+pub fn grant_for(enclave: &str, nodes: &[String]) -> Result<(Grant, Vec<&'static str>), String> {
+    let plugins: Vec<&'static Plugin> = if nodes.is_empty() {
+        enclave
+            .rsplit('/')
+            .next()
+            .and_then(by_executable)
+            .into_iter()
+            .collect()
+    } else {
+        nodes
+            .iter()
+            .map(|n| {
+                by_executable(n).ok_or_else(|| {
+                    let known: Vec<&str> = PLUGINS.iter().map(|p| p.executable).collect();
+                    format!("unknown node `{n}` (known: {})", known.join(", "))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    let grant = match plugins.split_first() {
+        None => Grant::tool(),
+        Some((first, rest)) => rest.iter().fold(first.grant(), |g, p| g.union(&p.grant())),
+    };
+    Ok((grant, plugins.iter().map(|p| p.executable).collect()))
 }
 
 #[cfg(test)]
@@ -145,6 +224,87 @@ mod tests {
         assert_eq!(
             by_executable("bag_recorder").unwrap().name,
             "turbine_nodes::BagRecorder"
+        );
+    }
+
+    /// The topics a node's body names (`topics::WIND`) are the ones its grant lists, so that
+    /// a secured node is never refused a topic it uses, nor granted one it does not.
+    #[test]
+    fn every_topic_a_node_uses_is_in_its_grant_and_no_other() {
+        let constants: &[(&str, &str)] = &[
+            ("WIND", WIND),
+            ("GENERATOR_STATE", GENERATOR_STATE),
+            ("TORQUE_COMMAND", TORQUE_COMMAND),
+            ("SAMPLE_ENERGY", SAMPLE_ENERGY),
+            ("ENERGY", ENERGY),
+            ("STUDY_PROGRESS", STUDY_PROGRESS),
+            ("CLOCK", CLOCK),
+            ("RECORD_ACK", RECORD_ACK),
+            ("GAMMA_ESTIMATE", GAMMA_ESTIMATE),
+            ("MONITOR_SAMPLE", MONITOR_SAMPLE),
+            ("DIAGNOSTICS", DIAGNOSTICS),
+        ];
+        for p in PLUGINS.iter().filter(|p| p.executable != "bag_recorder") {
+            let file = format!(
+                "{}/src/nodes/{}.rs",
+                env!("CARGO_MANIFEST_DIR"),
+                p.executable
+            );
+            let body = std::fs::read_to_string(&file).unwrap();
+            let mut used: Vec<&str> = constants
+                .iter()
+                .filter(|(c, _)| {
+                    body.contains(&format!("topics::{c})"))
+                        || body.contains(&format!("topics::{c},"))
+                })
+                .map(|(_, v)| *v)
+                .collect();
+            // `recorder_acks` (lib.rs) subscribes record_ack; the UNDECODABLE_TOPIC reader.
+            if body.contains("recorder_acks(") {
+                used.push(RECORD_ACK);
+            }
+            if body.contains("UNDECODABLE_TOPIC") {
+                used.push(UNDECODABLE);
+            }
+            let mut listed: Vec<&str> = p.publishes.iter().chain(p.subscribes).copied().collect();
+            used.sort_unstable();
+            used.dedup();
+            listed.sort_unstable();
+            listed.dedup();
+            assert_eq!(used, listed, "{file}");
+        }
+    }
+
+    #[test]
+    fn an_enclave_is_granted_its_nodes() {
+        let (plant, nodes) = grant_for("/turbine_0/generator_plant", &[]).unwrap();
+        assert_eq!(nodes, ["generator_plant"]);
+        assert!(plant.subscribe.contains(&"rt/*/torque_command".to_string()));
+        assert!(!plant.publish.iter().any(|t| t.contains("torque_command")));
+        let (controller, _) = grant_for("/turbine_0/regime_controller", &[]).unwrap();
+        assert!(
+            controller
+                .publish
+                .contains(&"rt/*/torque_command".to_string())
+        );
+        let (container, nodes) = grant_for(
+            "/turbine_container",
+            &["generator_plant".into(), "regime_controller".into()],
+        )
+        .unwrap();
+        assert_eq!(nodes, ["generator_plant", "regime_controller"]);
+        assert!(
+            container
+                .publish
+                .contains(&"rt/*/torque_command".to_string())
+        );
+        let (tool, nodes) = grant_for("/echo", &[]).unwrap();
+        assert!(nodes.is_empty());
+        assert_eq!(tool, Grant::tool());
+        let e = grant_for("/c", &["plant".into()]).unwrap_err();
+        assert!(
+            e.contains("unknown node `plant`") && e.contains("generator_plant"),
+            "{e}"
         );
     }
 }

@@ -101,10 +101,23 @@ pub fn domain_id_from_env() -> Result<u16, NodeError> {
 /// from the enclave `enclave` (`-e`; see [`crate::security`]), as the ros2-client Context of
 /// one process.
 pub fn own_context(enclave: Option<&str>) -> Result<Context, NodeError> {
+    own_context_secured(&SecurityEnv::from_env()?, enclave)
+}
+
+/// [`own_context`] with the security settings `security` instead of the environment's (the
+/// launcher's progress participant under `keystore:=`).
+pub fn own_context_secured(
+    security: &SecurityEnv,
+    enclave: Option<&str>,
+) -> Result<Context, NodeError> {
+    // RustDDS and ros2-client log through `log`; RUST_LOG shows those records (once per process).
+    if std::env::var_os("RUST_LOG").is_some() {
+        let _ = env_logger::try_init();
+    }
     let domain = domain_id_from_env()?;
     #[cfg_attr(not(feature = "security"), allow(unused_mut))]
     let mut builder = Discovery::from_env()?.participant_builder(domain);
-    match SecurityEnv::from_env()?.secured(enclave)? {
+    match security.secured(enclave)? {
         Secured::Off => {}
         #[cfg(feature = "security")]
         Secured::With(dir) => {

@@ -31,7 +31,16 @@ fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
 impl ToolNode {
     /// Starts a node named `name` (in `/`), its spinner on the current tokio runtime.
     pub fn start(name: &str) -> Result<Self, NodeError> {
-        let context = crate::node::own_context(None)?;
+        Self::start_secured(name, &crate::security::SecurityEnv::from_env()?)
+    }
+
+    /// [`ToolNode::start`] with the security settings `security` (its enclave: their
+    /// `enclave_override`) instead of the environment's.
+    pub fn start_secured(
+        name: &str,
+        security: &crate::security::SecurityEnv,
+    ) -> Result<Self, NodeError> {
+        let context = crate::node::own_context_secured(security, None)?;
         let node_name = NodeName::new("/", &format!("{name}_{}", std::process::id()))
             .map_err(dds("node name"))?;
         let mut node = context

@@ -231,6 +231,83 @@ impl ProcessSpec {
     }
 }
 
+/// The enclave one process of a secured launch uses (`keystore:=DIR`, see
+/// [`LaunchPlan::use_keystore`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnclaveUse {
+    /// The process's label.
+    pub label: String,
+    /// Its enclave: its `-e` if `ros_args` names one, else its fully qualified name.
+    pub enclave: String,
+    /// The executable (its file name).
+    pub executable: String,
+    /// A container's composable nodes' `plugin:`s (empty for a node).
+    pub plugins: Vec<String>,
+}
+
+impl NodeRos {
+    /// The enclave `-e`/`--enclave` of `ros_args`, if any.
+    fn enclave_arg(&self) -> Option<&str> {
+        self.ros_args
+            .windows(2)
+            .find(|w| w[0] == "-e" || w[0] == "--enclave")
+            .map(|w| w[1].as_str())
+    }
+}
+
+impl LaunchPlan {
+    /// Secures every ROS process with the SROS2 keystore `keystore` (absolute), as
+    /// `turbine launch FILE keystore:=DIR` asks: each gets `ROS_SECURITY_KEYSTORE`,
+    /// `ROS_SECURITY_ENABLE=true`, `ROS_SECURITY_STRATEGY=Enforce` and, unless its `ros_args`
+    /// name one, `--ros-args -e <its fully qualified name>` (a node without `name:` is named
+    /// after its executable). Returns the enclaves, in process order, for the caller to check
+    /// before anything starts. Plain `executable:` entries are no ROS participants and are left
+    /// alone.
+    pub fn use_keystore(&mut self, keystore: &Path) -> Vec<EnclaveUse> {
+        let mut used = Vec::new();
+        for p in &mut self.processes {
+            let executable = match &p.executable {
+                Executable::Node { exec, .. } => exec.clone(),
+                Executable::Command(cmd) => cmd[0].clone(),
+            };
+            let executable = Path::new(&executable)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or(executable);
+            let Some(ros) = &mut p.ros else { continue };
+            let enclave = match ros.enclave_arg() {
+                Some(e) => e.to_string(),
+                None => {
+                    let name = ros.name.clone().unwrap_or_else(|| executable.clone());
+                    let ns = ros.namespace.as_deref().unwrap_or("").trim_end_matches('/');
+                    let fqn = format!("{ns}/{name}");
+                    ros.ros_args.extend(["-e".to_string(), fqn.clone()]);
+                    fqn
+                }
+            };
+            p.env.extend([
+                (
+                    "ROS_SECURITY_KEYSTORE".to_string(),
+                    keystore.display().to_string(),
+                ),
+                ("ROS_SECURITY_ENABLE".to_string(), "true".to_string()),
+                ("ROS_SECURITY_STRATEGY".to_string(), "Enforce".to_string()),
+            ]);
+            used.push(EnclaveUse {
+                label: p.label.clone(),
+                enclave,
+                executable,
+                plugins: p
+                    .composable_nodes
+                    .iter()
+                    .map(|c| c.plugin.clone())
+                    .collect(),
+            });
+        }
+        used
+    }
+}
+
 fn yaml_value(v: &ParamValue) -> String {
     fn quote(s: &str) -> String {
         format!("'{}'", s.replace('\'', "''"))

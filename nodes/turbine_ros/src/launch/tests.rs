@@ -486,3 +486,67 @@ launch:
     let e = bad("- node: {pkg: p, exec: e, name: \"n_$(index j)\"}\n");
     assert!(e.contains("not inside a `for` loop named `j`"), "{e}");
 }
+
+#[test]
+fn a_keystore_gives_every_ros_process_its_enclave() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(d.path(), "c.launch.yaml", CONTAINER);
+    let mut plan = load(&f, &[], &no_share).unwrap();
+    let used = plan.use_keystore(Path::new("/ks"));
+    assert_eq!(
+        used,
+        vec![EnclaveUse {
+            label: "/gamma_0_9_container".into(),
+            enclave: "/gamma_0_9_container".into(),
+            executable: "turbine_container".into(),
+            plugins: vec![
+                "turbine_nodes::RegimeController".into(),
+                "turbine_nodes::GeneratorPlant".into()
+            ],
+        }]
+    );
+    let c = &plan.processes[0];
+    // The container's own arguments carry the enclave (one participant for its nodes).
+    assert!(
+        c.ros_arguments(None)
+            .join(" ")
+            .ends_with("-r __node:=gamma_0_9_container -e /gamma_0_9_container")
+    );
+    assert!(
+        c.env
+            .contains(&("ROS_SECURITY_KEYSTORE".into(), "/ks".into()))
+    );
+    assert!(
+        c.env
+            .contains(&("ROS_SECURITY_STRATEGY".into(), "Enforce".into()))
+    );
+    assert!(
+        c.env
+            .contains(&("ROS_SECURITY_ENABLE".into(), "true".into()))
+    );
+
+    // A named node in a namespace, an unnamed one, one with its own `-e`, a plain command.
+    let f = write(
+        d.path(),
+        "n.launch.yaml",
+        r#"
+launch:
+- node: {pkg: turbine_nodes, exec: generator_plant, namespace: turbine}
+- node: {pkg: turbine_nodes, exec: regime_controller, name: ctl, namespace: /t/}
+- node: {pkg: turbine_nodes, exec: wind_replay, ros_args: "-e /shared"}
+- executable: {cmd: "true", name: plain}
+"#,
+    );
+    let mut plan = load(&f, &[], &no_share).unwrap();
+    let enclaves: Vec<String> = plan
+        .use_keystore(Path::new("/ks"))
+        .into_iter()
+        .map(|u| u.enclave)
+        .collect();
+    assert_eq!(enclaves, ["/turbine/generator_plant", "/t/ctl", "/shared"]);
+    assert_eq!(
+        plan.processes[2].ros_arguments(None).join(" "),
+        "--ros-args -e /shared"
+    );
+    assert!(plan.processes[3].env.is_empty());
+}

@@ -10,11 +10,19 @@
 //!                         identity_ca.cert.pem,permissions_ca.cert.pem}
 //! ```
 //!
-//! Governance: no unauthenticated participant joins; discovery, liveliness and every topic's
-//! data are encrypted (AES-GCM), RTPS messages signed; read and write access control on every
-//! topic. Permissions of an enclave: its subject (`CN=<enclave>`) may join every domain and
-//! publish and subscribe, except that only a `regime_controller` may publish a
-//! `torque_command` (the torque reference reaches a plant from its controller only).
+//! Governance: no unauthenticated participant joins; discovery and liveliness are encrypted, and
+//! so is every RTPS message as a whole (`rtps_protection_kind` ENCRYPT: AES-GCM with the sending
+//! participant's key, authenticated per receiver); read and write access control on every
+//! topic. The per-topic protections (`metadata_protection_kind`, `data_protection_kind`) are
+//! NONE, unlike SROS2's default governance (RTPS SIGN, topics ENCRYPT): with them, RustDDS
+//! 0.15.1's readers fail to decrypt the samples of some writers (ring's AES-GCM "Unspecified",
+//! from `decode_serialized_payload` in rtps/message_receiver.rs) — a study stalls on its first
+//! samples, `turbine nodes` sees no node — while whole-message protection works. What that
+//! costs: a participant of the keystore that may not read a topic is not matched with its
+//! writers (access control at discovery), but the per-endpoint keys that would keep it from
+//! decrypting that topic's samples, were it to receive them, are not used. Permissions of an enclave: its subject (`CN=<enclave>`) may join every domain and
+//! publish and subscribe what its [`Grant`] lists, nothing else (`<default>DENY</default>`):
+//! the caller says which topics a node uses (`turbine_nodes::plugins` knows them per node).
 
 use std::path::{Path, PathBuf};
 
@@ -31,6 +39,7 @@ use openssl::x509::{X509, X509Name, X509NameBuilder};
 use thiserror::Error;
 
 use super::enclave_dir;
+pub use super::grant::Grant;
 
 /// Validity of the certificates made here.
 const VALID_DAYS: u32 = 3650;
@@ -185,7 +194,7 @@ pub fn governance_xml() -> String {
       <enable_join_access_control>true</enable_join_access_control>
       <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
-      <rtps_protection_kind>SIGN</rtps_protection_kind>
+      <rtps_protection_kind>ENCRYPT</rtps_protection_kind>
       <topic_access_rules>
         <topic_rule>
           <topic_expression>*</topic_expression>
@@ -193,8 +202,8 @@ pub fn governance_xml() -> String {
           <enable_liveliness_protection>true</enable_liveliness_protection>
           <enable_read_access_control>true</enable_read_access_control>
           <enable_write_access_control>true</enable_write_access_control>
-          <metadata_protection_kind>ENCRYPT</metadata_protection_kind>
-          <data_protection_kind>ENCRYPT</data_protection_kind>
+          <metadata_protection_kind>NONE</metadata_protection_kind>
+          <data_protection_kind>NONE</data_protection_kind>
         </topic_rule>
       </topic_access_rules>
     </domain_rule>
@@ -204,20 +213,28 @@ pub fn governance_xml() -> String {
     .to_string()
 }
 
-/// The permissions document of `enclave` (see the module's documentation).
-pub fn permissions_xml(enclave: &str) -> String {
-    let controller = enclave.rsplit('/').next() == Some("regime_controller");
-    // Rules match in order: the deny comes first.
-    let deny = if controller {
-        String::new()
-    } else {
-        "      <deny_rule>
-        <domains><id_range><min>0</min><max>232</max></id_range></domains>
-        <publish><topics><topic>rt/*torque_command</topic></topics></publish>
-      </deny_rule>
-"
-        .to_string()
-    };
+fn xml_topics(topics: &[String]) -> String {
+    topics
+        .iter()
+        .map(|t| format!("<topic>{t}</topic>"))
+        .collect()
+}
+
+/// The permissions document of `enclave`: `grant` on every domain, everything else denied.
+pub fn permissions_xml(enclave: &str, grant: &Grant) -> String {
+    let mut rule = String::new();
+    if !grant.publish.is_empty() {
+        rule.push_str(&format!(
+            "        <publish><topics>{}</topics></publish>\n",
+            xml_topics(&grant.publish)
+        ));
+    }
+    if !grant.subscribe.is_empty() {
+        rule.push_str(&format!(
+            "        <subscribe><topics>{}</topics></subscribe>\n",
+            xml_topics(&grant.subscribe)
+        ));
+    }
     format!(
         r#"<?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
@@ -225,11 +242,9 @@ pub fn permissions_xml(enclave: &str) -> String {
     <grant name="{enclave}">
       <subject_name>CN={enclave}</subject_name>
       <validity><not_before>2020-01-01T00:00:00</not_before><not_after>2100-01-01T00:00:00</not_after></validity>
-{deny}      <allow_rule>
+      <allow_rule>
         <domains><id_range><min>0</min><max>232</max></id_range></domains>
-        <publish><topics><topic>*</topic></topics></publish>
-        <subscribe><topics><topic>*</topic></topics></subscribe>
-      </allow_rule>
+{rule}      </allow_rule>
       <default>DENY</default>
     </grant>
   </permissions>
@@ -272,8 +287,9 @@ pub fn create_keystore(dir: &Path) -> Result<(), KeystoreError> {
 
 /// Makes the enclave `enclave` (an absolute name, `/turbine/generator_plant`) in the keystore
 /// `dir`: its key, its certificate (`CN=<enclave>`), its signed permissions, and copies of the
-/// governance and the CA certificates. An existing enclave is made anew.
-pub fn create_enclave(dir: &Path, enclave: &str) -> Result<PathBuf, KeystoreError> {
+/// governance and the CA certificates; `grant` is what it may publish and subscribe. An existing
+/// enclave is made anew.
+pub fn create_enclave(dir: &Path, enclave: &str, grant: &Grant) -> Result<PathBuf, KeystoreError> {
     let ca_cert = dir.join("public/ca.cert.pem");
     if !ca_cert.is_file() {
         return Err(KeystoreError::NotAKeystore(dir.to_path_buf()));
@@ -293,7 +309,7 @@ pub fn create_enclave(dir: &Path, enclave: &str) -> Result<PathBuf, KeystoreErro
         &out.join("cert.pem"),
         &cert.to_pem().map_err(crypto("the enclave's certificate"))?,
     )?;
-    let permissions = permissions_xml(enclave);
+    let permissions = permissions_xml(enclave, grant);
     write(&out.join("permissions.xml"), permissions.as_bytes())?;
     write(
         &out.join("permissions.p7s"),
@@ -321,7 +337,8 @@ mod tests {
             create_keystore(dir.path()),
             Err(KeystoreError::Exists(_))
         ));
-        let enclave = create_enclave(dir.path(), "/turbine/generator_plant").unwrap();
+        let plant = Grant::node(&["generator_state"], &["wind", "torque_command"]);
+        let enclave = create_enclave(dir.path(), "/turbine/generator_plant", &plant).unwrap();
         assert_eq!(enclave, dir.path().join("enclaves/turbine/generator_plant"));
         for f in ENCLAVE_FILES {
             assert!(enclave.join(f).is_file(), "{f}");
@@ -371,17 +388,20 @@ mod tests {
             );
         }
         let perms = std::fs::read_to_string(enclave.join("permissions.xml")).unwrap();
-        assert!(perms.contains("CN=/turbine/generator_plant") && perms.contains("<deny_rule>"));
-        assert!(!permissions_xml("/turbine/regime_controller").contains("deny_rule"));
+        assert!(perms.contains("CN=/turbine/generator_plant"));
+        assert!(perms.contains(
+            "<subscribe><topics><topic>rt/wind</topic><topic>rt/*/wind</topic><topic>rt/torque_command</topic>"
+        ));
+        assert!(!perms.contains("<publish><topics><topic>rt/torque_command"));
     }
 
     #[test]
     fn bad_requests_are_named() {
         let dir = tempfile::tempdir().unwrap();
-        let e = create_enclave(dir.path(), "/a").unwrap_err();
+        let e = create_enclave(dir.path(), "/a", &Grant::tool()).unwrap_err();
         assert!(e.to_string().contains("is not a keystore"), "{e}");
         create_keystore(dir.path()).unwrap();
-        let e = create_enclave(dir.path(), "a/../b").unwrap_err();
+        let e = create_enclave(dir.path(), "a/../b", &Grant::tool()).unwrap_err();
         assert!(e.to_string().contains("must be an absolute name"), "{e}");
     }
 }

@@ -18,8 +18,11 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+pub mod grant;
 #[cfg(feature = "security")]
 pub mod keystore;
+
+pub use grant::Grant;
 
 /// The files of an enclave, as rmw_dds_common names them (RustDDS's ROS default names).
 pub const ENCLAVE_FILES: [&str; 6] = [
