@@ -412,3 +412,36 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
         .collect();
     assert!(matched.is_empty(), "{matched:?}");
 }
+
+/// The paper study as it runs by default, a `turbine_container` per turbine (its controller,
+/// plant and monitor share one participant, hence one enclave granted with `--nodes`), secured:
+/// it completes and equals the in-process study. (With per-endpoint protection in the
+/// governance it stalls: RELIABILITY.md, "A secured graph".)
+#[cfg(feature = "security")]
+#[test]
+fn a_secured_paper_study_with_containers_equals_the_in_process_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let ks = dir.path().join("keystore");
+    let o = turbine(&["security", "create-keystore", ks.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The replay, the accountant and four containers.
+    create_the_enclaves_the_launch_names("paper_study.launch.yaml", &ks, 6);
+    let granted =
+        std::fs::read_to_string(ks.join("enclaves/gamma_0_9_container/permissions.xml")).unwrap();
+    assert!(
+        granted.contains("<topic>rt/*/torque_command</topic>"),
+        "{granted}"
+    );
+    let samples = 144;
+    let r = crate::nodes::launch(
+        "paper_study.launch.yaml",
+        DOMAIN.parse().unwrap(),
+        &[
+            format!("max_samples:={samples}"),
+            format!("keystore:={}", ks.display()),
+        ],
+        Duration::from_secs(300),
+    );
+    crate::nodes::check_execution(&r, 4, "graph");
+    assert_results_match(&r, &crate::nodes::in_process(samples, &[]), 1e-9);
+}

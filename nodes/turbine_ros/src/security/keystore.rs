@@ -10,17 +10,19 @@
 //!                         identity_ca.cert.pem,permissions_ca.cert.pem}
 //! ```
 //!
-//! Governance: no unauthenticated participant joins; discovery and liveliness are encrypted,
-//! RTPS messages signed, and every topic's submessages encrypted with their writer's or reader's
-//! own keys (`metadata_protection_kind` ENCRYPT: a DATA submessage, its payload included, is
-//! AES-GCM encrypted with receiver-specific MACs); read and write access control on every topic.
-//! Unlike SROS2's default governance, `data_protection_kind` (the payload's own, end-to-end
-//! encryption, on top) is NONE: RustDDS 0.15.1 pads a DATA submessage's payload to a multiple of
-//! 4 bytes (messages/submessages/data.rs:206), reads it back with the padding
-//! (data.rs:131), and `decode_serialized_payload` (security/cryptographic/cryptographic_builtin/
-//! crypto_transform.rs:788) cuts the CryptoFooter off the padded end instead of after the
-//! length-prefixed CryptoContent — every encrypted payload whose length is not a multiple of 4
-//! fails its MAC check, and a study stalls (RELIABILITY.md, "A secured graph").
+//! Governance: no unauthenticated participant joins; discovery and liveliness are encrypted, and
+//! every RTPS message as a whole (`rtps_protection_kind` ENCRYPT: AES-GCM with the sending
+//! participant's key, a MAC per receiving participant); read and write access control on every
+//! topic. The per-endpoint protections of SROS2's default governance (`metadata_protection_kind`,
+//! `data_protection_kind` ENCRYPT) are NONE: RustDDS 0.15.1 breaks a study with either
+//! (RELIABILITY.md, "A secured graph"): it cannot decrypt a payload whose length is not a
+//! multiple of 4 (`decode_serialized_payload`, security/cryptographic/cryptographic_builtin/
+//! crypto_transform.rs:788, cuts the CryptoFooter off the padded end), and it gives a local
+//! endpoint one crypto handle per remote *participant* (crypto_key_factory.rs:23), so a writer
+//! matched with two readers of one participant (the nodes of a container) cannot encode for the
+//! second and sends to neither. What that gives up: the per-endpoint keys that keep a
+//! participant of the keystore which may not read a topic from decrypting its samples were it
+//! sent them; access control already keeps its readers from being matched.
 //!
 //! Permissions of an enclave: its subject (`CN=<enclave>`) may join every domain and
 //! publish and subscribe what its [`Grant`] lists, nothing else (`<default>DENY</default>`):
@@ -196,7 +198,7 @@ pub fn governance_xml() -> String {
       <enable_join_access_control>true</enable_join_access_control>
       <discovery_protection_kind>ENCRYPT</discovery_protection_kind>
       <liveliness_protection_kind>ENCRYPT</liveliness_protection_kind>
-      <rtps_protection_kind>SIGN</rtps_protection_kind>
+      <rtps_protection_kind>ENCRYPT</rtps_protection_kind>
       <topic_access_rules>
         <topic_rule>
           <topic_expression>*</topic_expression>
@@ -204,7 +206,7 @@ pub fn governance_xml() -> String {
           <enable_liveliness_protection>true</enable_liveliness_protection>
           <enable_read_access_control>true</enable_read_access_control>
           <enable_write_access_control>true</enable_write_access_control>
-          <metadata_protection_kind>ENCRYPT</metadata_protection_kind>
+          <metadata_protection_kind>NONE</metadata_protection_kind>
           <data_protection_kind>NONE</data_protection_kind>
         </topic_rule>
       </topic_access_rules>
