@@ -359,6 +359,33 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
     forward_lines(peer.0.stderr.take().unwrap(), tx);
     let mut peer_lines = Vec::new();
     wait_for_line(&rx, &mut peer_lines, "EVENT ready", Duration::from_secs(60));
+    // A second Cyclone peer reads every topic of the study (the `observe` mode of the interop
+    // tests) until its timeout, well after the study's end.
+    let samples = 288;
+    let wind = turbine_tests::data_file("la_haute_borne_R80711_2014_10min.csv");
+    let observer = std::process::Command::new(python())
+        .arg(workspace_root().join("tests/interop/cyclone_peer.py"))
+        .arg("observe")
+        .arg("--csv")
+        .arg(&wind)
+        .args(["--samples", &samples.to_string(), "--ns", "/turbine"])
+        .args(["--method", "dynamic", "--timeout", "30"])
+        .env("ROS_DOMAIN_ID", DOMAIN)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut observer = KillOnDrop(observer);
+    let (otx, orx) = mpsc::channel();
+    forward_lines(observer.0.stdout.take().unwrap(), otx.clone());
+    forward_lines(observer.0.stderr.take().unwrap(), otx);
+    let mut observer_lines = Vec::new();
+    wait_for_line(
+        &orx,
+        &mut observer_lines,
+        "EVENT ready",
+        Duration::from_secs(60),
+    );
     let echo = std::thread::spawn(|| {
         // Once the study runs (its nodes start within about 2 s).
         std::thread::sleep(Duration::from_secs(2));
@@ -376,7 +403,6 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
             .unwrap()
     });
 
-    let samples = 288;
     let r = crate::nodes::launch(
         "turbine.launch.yaml",
         DOMAIN.parse().unwrap(),
@@ -411,6 +437,25 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
         .filter(|l| l.starts_with("EVENT matched") && !l.ends_with(" 0"))
         .collect();
     assert!(matched.is_empty(), "{matched:?}");
+    // The observer timed out having received nothing on any topic.
+    let status = wait_timeout(&mut observer.0, Duration::from_secs(60)).expect("the observer ends");
+    while let Ok(l) = orx.recv_timeout(Duration::from_millis(200)) {
+        observer_lines.push(l);
+    }
+    assert_eq!(status.code(), Some(3), "{observer_lines:#?}");
+    let summary: serde_json::Value = observer_lines
+        .iter()
+        .find_map(|l| l.strip_prefix("SUMMARY "))
+        .map(|j| serde_json::from_str(j).unwrap())
+        .unwrap_or_else(|| panic!("no summary: {observer_lines:#?}"));
+    let received = summary["received"].as_object().unwrap();
+    assert!(
+        received.values().all(|n| n.as_u64() == Some(0)),
+        "the observer received the study's data: {summary}"
+    );
+    for what in ["wind_unique", "states", "commands", "sample_energies"] {
+        assert_eq!(summary[what], 0, "{what}: {summary}");
+    }
 }
 
 /// The paper study as it runs by default, a `turbine_container` per turbine (its controller,
