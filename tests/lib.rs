@@ -334,6 +334,46 @@ impl Drop for KillOnDrop {
     }
 }
 
+/// The Cyclone DDS peer (`tests/interop/cyclone_peer.py ARGS…`, Python from
+/// [`python`]) on ROS domain `domain`, started and ready (its `EVENT ready` line seen within
+/// 60 s), killed when dropped. Its stdout and stderr lines arrive on `rx`; those seen so far are
+/// in `lines`.
+pub struct CyclonePeer {
+    /// The process.
+    pub child: KillOnDrop,
+    /// Its output lines, as they come.
+    pub rx: std::sync::mpsc::Receiver<String>,
+    /// The lines received so far.
+    pub lines: Vec<String>,
+}
+
+impl CyclonePeer {
+    /// Starts the peer with `args` (its mode first) and waits until it is ready.
+    pub fn start(domain: &str, args: &[&str]) -> Self {
+        let mut child = Command::new(python())
+            .arg(workspace_root().join("tests/interop/cyclone_peer.py"))
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("cannot start the Cyclone DDS peer");
+        let rx = lines_of(&mut child);
+        let mut peer = CyclonePeer {
+            child: KillOnDrop(child),
+            rx,
+            lines: Vec::new(),
+        };
+        wait_for_line(
+            &peer.rx,
+            &mut peer.lines,
+            "EVENT ready",
+            std::time::Duration::from_secs(60),
+        );
+        peer
+    }
+}
+
 /// Waits for a child with a timeout; `None` if it did not exit in time.
 pub fn wait_timeout(
     child: &mut std::process::Child,

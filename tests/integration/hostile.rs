@@ -10,8 +10,8 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use turbine_tests::{
-    KillOnDrop, assert_results_match, command, forward_lines, launch_file, python, wait_for_line,
-    wait_timeout, workspace_root,
+    CyclonePeer, KillOnDrop, assert_results_match, command, forward_lines, launch_file,
+    wait_for_line, wait_timeout,
 };
 
 use crate::nodes::{check_execution, in_process, launch};
@@ -19,9 +19,9 @@ use crate::nodes::{check_execution, in_process, launch};
 #[test]
 fn a_lockstep_study_shrugs_off_undecodable_samples_at_50_hz() {
     const DOMAIN: u16 = 164;
-    let peer = std::process::Command::new(python())
-        .arg(workspace_root().join("tests/interop/cyclone_peer.py"))
-        .args([
+    let _peer = CyclonePeer::start(
+        &DOMAIN.to_string(),
+        &[
             "garbage",
             "--ns",
             "/turbine",
@@ -29,18 +29,8 @@ fn a_lockstep_study_shrugs_off_undecodable_samples_at_50_hz() {
             "50",
             "--timeout",
             "120",
-        ])
-        .env("ROS_DOMAIN_ID", DOMAIN.to_string())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut peer = KillOnDrop(peer);
-    let (tx, rx) = mpsc::channel();
-    forward_lines(peer.0.stdout.take().unwrap(), tx.clone());
-    forward_lines(peer.0.stderr.take().unwrap(), tx);
-    let mut lines = Vec::new();
-    wait_for_line(&rx, &mut lines, "EVENT ready", Duration::from_secs(60));
+        ],
+    );
     // Garbage already queued for late joiners (TRANSIENT_LOCAL) and arriving all along.
     std::thread::sleep(Duration::from_secs(1));
     let day = 144;

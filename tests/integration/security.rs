@@ -16,8 +16,7 @@ use std::time::Duration;
 
 #[cfg(feature = "security")]
 use turbine_tests::{
-    KillOnDrop, assert_results_match, forward_lines, launch_file, python, stdout, wait_for_line,
-    wait_timeout, workspace_root,
+    CyclonePeer, KillOnDrop, assert_results_match, launch_file, stdout, wait_timeout,
 };
 use turbine_tests::{command, stderr, turbine};
 
@@ -220,10 +219,14 @@ fn the_keystore_tools_name_their_misuse() {
     );
 }
 
-/// The enclaves `turbine launch FILE keystore:=DIR` asks for when they are missing: it names
-/// each with the command that creates it; running those commands makes the keystore complete.
+/// A keystore in `dir/keystore` made by `turbine security create-keystore`, with the enclaves
+/// `turbine launch FILE keystore:=DIR` asks for: it names `expected` missing enclaves, each with
+/// the command that creates it; running those commands makes the keystore complete.
 #[cfg(feature = "security")]
-fn create_the_enclaves_the_launch_names(file: &str, keystore: &Path, expected: usize) {
+fn keystore_for_launch(dir: &Path, file: &str, expected: usize) -> std::path::PathBuf {
+    let keystore = dir.join("keystore");
+    let o = turbine(&["security", "create-keystore", keystore.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
     let o = command("turbine")
         .arg("launch")
         .arg(launch_file(file))
@@ -255,18 +258,14 @@ fn create_the_enclaves_the_launch_names(file: &str, keystore: &Path, expected: u
         let o = turbine(&argv);
         assert!(o.status.success(), "{argv:?}: {}", stderr(&o));
     }
+    keystore
 }
 
 #[cfg(feature = "security")]
 #[test]
 fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
-    use std::sync::mpsc;
-
     let dir = tempfile::tempdir().unwrap();
-    let ks = dir.path().join("keystore");
-    let o = turbine(&["security", "create-keystore", ks.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    create_the_enclaves_the_launch_names("turbine.launch.yaml", &ks, 5);
+    let ks = keystore_for_launch(dir.path(), "turbine.launch.yaml", 5);
     // Every node gets its enclave and the security environment.
     let keystore = format!("keystore:={}", ks.display());
     let o = turbine(&[
@@ -337,9 +336,9 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
     // Strangers without certificates: the Cyclone DDS peer, publishing undecodable samples at
     // 50 Hz on wind, generator_state and torque_command (an unsecured study drops and counts
     // them: hostile.rs), and our own `turbine echo` of the plant's sample_energy.
-    let peer = std::process::Command::new(python())
-        .arg(workspace_root().join("tests/interop/cyclone_peer.py"))
-        .args([
+    let mut peer = CyclonePeer::start(
+        DOMAIN,
+        &[
             "garbage",
             "--ns",
             "/turbine",
@@ -347,44 +346,27 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
             "50",
             "--timeout",
             "120",
-        ])
-        .env("ROS_DOMAIN_ID", DOMAIN)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut peer = KillOnDrop(peer);
-    let (tx, rx) = mpsc::channel();
-    forward_lines(peer.0.stdout.take().unwrap(), tx.clone());
-    forward_lines(peer.0.stderr.take().unwrap(), tx);
-    let mut peer_lines = Vec::new();
-    wait_for_line(&rx, &mut peer_lines, "EVENT ready", Duration::from_secs(60));
+        ],
+    );
     // A second Cyclone peer reads every topic of the study (the `observe` mode of the interop
     // tests) until its timeout, well after the study's end.
     let samples = 288;
     let wind = turbine_tests::data_file("la_haute_borne_R80711_2014_10min.csv");
-    let observer = std::process::Command::new(python())
-        .arg(workspace_root().join("tests/interop/cyclone_peer.py"))
-        .arg("observe")
-        .arg("--csv")
-        .arg(&wind)
-        .args(["--samples", &samples.to_string(), "--ns", "/turbine"])
-        .args(["--method", "dynamic", "--timeout", "30"])
-        .env("ROS_DOMAIN_ID", DOMAIN)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut observer = KillOnDrop(observer);
-    let (otx, orx) = mpsc::channel();
-    forward_lines(observer.0.stdout.take().unwrap(), otx.clone());
-    forward_lines(observer.0.stderr.take().unwrap(), otx);
-    let mut observer_lines = Vec::new();
-    wait_for_line(
-        &orx,
-        &mut observer_lines,
-        "EVENT ready",
-        Duration::from_secs(60),
+    let mut observer = CyclonePeer::start(
+        DOMAIN,
+        &[
+            "observe",
+            "--csv",
+            wind.to_str().unwrap(),
+            "--samples",
+            &samples.to_string(),
+            "--ns",
+            "/turbine",
+            "--method",
+            "dynamic",
+            "--timeout",
+            "30",
+        ],
     );
     let echo = std::thread::spawn(|| {
         // Once the study runs (its nodes start within about 2 s).
@@ -429,19 +411,20 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
     assert!(stdout(&o).is_empty(), "{}", stdout(&o));
     assert!(stderr(&o).contains("no publisher found"), "{}", stderr(&o));
     // The peer's writers never matched a reader of the study.
-    while let Ok(l) = rx.try_recv() {
-        peer_lines.push(l);
-    }
-    let matched: Vec<&String> = peer_lines
+    peer.lines.extend(peer.rx.try_iter());
+    let matched: Vec<&String> = peer
+        .lines
         .iter()
         .filter(|l| l.starts_with("EVENT matched") && !l.ends_with(" 0"))
         .collect();
     assert!(matched.is_empty(), "{matched:?}");
     // The observer timed out having received nothing on any topic.
-    let status = wait_timeout(&mut observer.0, Duration::from_secs(60)).expect("the observer ends");
-    while let Ok(l) = orx.recv_timeout(Duration::from_millis(200)) {
-        observer_lines.push(l);
+    let status =
+        wait_timeout(&mut observer.child.0, Duration::from_secs(60)).expect("the observer ends");
+    while let Ok(l) = observer.rx.recv_timeout(Duration::from_millis(200)) {
+        observer.lines.push(l);
     }
+    let observer_lines = observer.lines;
     assert_eq!(status.code(), Some(3), "{observer_lines:#?}");
     let summary: serde_json::Value = observer_lines
         .iter()
@@ -466,11 +449,8 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
 #[test]
 fn a_secured_paper_study_with_containers_equals_the_in_process_one() {
     let dir = tempfile::tempdir().unwrap();
-    let ks = dir.path().join("keystore");
-    let o = turbine(&["security", "create-keystore", ks.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
     // The replay, the accountant and four containers.
-    create_the_enclaves_the_launch_names("paper_study.launch.yaml", &ks, 6);
+    let ks = keystore_for_launch(dir.path(), "paper_study.launch.yaml", 6);
     let granted =
         std::fs::read_to_string(ks.join("enclaves/gamma_0_9_container/permissions.xml")).unwrap();
     assert!(
