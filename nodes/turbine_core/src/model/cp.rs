@@ -69,6 +69,26 @@ impl CpSurface {
         }
     }
 
+    /// c_P/λ as a function of λ at a fixed pitch `beta_deg`: what depends on β alone is
+    /// computed once (the drive train's RK4 evaluates it four times per control period).
+    pub fn at_pitch(&self, beta_deg: f64) -> CpAtPitch<'_> {
+        match self {
+            CpSurface::Slootweg2003 => {
+                let beta_pow = if beta_deg > 0.0 {
+                    beta_deg.powf(2.14)
+                } else {
+                    0.0
+                };
+                CpAtPitch::Slootweg {
+                    shift: 0.02 * beta_deg,
+                    inv_offset: 0.003 / (beta_deg * beta_deg * beta_deg + 1.0),
+                    constant: 0.58 * beta_deg + 0.002 * beta_pow + 13.2,
+                }
+            }
+            CpSurface::Table(t) => CpAtPitch::Table(t, beta_deg),
+        }
+    }
+
     /// A short name for reports.
     pub fn name(&self) -> String {
         match self {
@@ -96,6 +116,50 @@ pub fn slootweg_2003(lambda: f64, beta_deg: f64) -> f64 {
     };
     0.73 * (151.0 * inv_lambda_i - 0.58 * beta_deg - 0.002 * beta_pow - 13.2)
         * (-18.4 * inv_lambda_i).exp()
+}
+
+/// c_P at one pitch angle ([`CpSurface::at_pitch`]).
+#[derive(Clone, Copy, Debug)]
+pub enum CpAtPitch<'a> {
+    /// [`slootweg_2003`] with its β terms evaluated.
+    Slootweg {
+        /// 0.02 β: 1/λ_i = 1/(λ − shift) − inv_offset.
+        shift: f64,
+        /// 0.003 / (β³ + 1).
+        inv_offset: f64,
+        /// 0.58 β + 0.002 β^2.14 + 13.2.
+        constant: f64,
+    },
+    /// A table at pitch β.
+    Table(&'a CpTable, f64),
+}
+
+impl CpAtPitch<'_> {
+    /// c_P(λ)/λ for λ > 0: with β = 0 one division (1/λ serves both), as (5) needs it.
+    #[inline]
+    pub fn cp_over_lambda(&self, lambda: f64) -> f64 {
+        match *self {
+            CpAtPitch::Slootweg {
+                shift,
+                inv_offset,
+                constant,
+            } => {
+                let inv_lambda = 1.0 / lambda;
+                let inv_denom = if shift == 0.0 {
+                    inv_lambda
+                } else {
+                    let denom = lambda - shift;
+                    if !(denom > 0.0) {
+                        return 0.0;
+                    }
+                    1.0 / denom
+                };
+                let inv_lambda_i = inv_denom - inv_offset;
+                0.73 * (151.0 * inv_lambda_i - constant) * (-18.4 * inv_lambda_i).exp() * inv_lambda
+            }
+            CpAtPitch::Table(t, beta) => t.cp(lambda, beta) / lambda,
+        }
+    }
 }
 
 /// A tabulated c_P(λ, β): rows λ (ascending), columns β (ascending), bilinear interpolation,
@@ -486,6 +550,25 @@ mod tests {
         assert_eq!(slootweg_2003(-1.0, 0.0), 0.0);
         assert_eq!(slootweg_2003(0.5, 30.0), 0.0);
         assert!(slootweg_2003(6.9, 10.0) < slootweg_2003(6.9, 0.0));
+    }
+
+    #[test]
+    fn cp_at_pitch_is_the_surface_over_lambda() {
+        // The kernel the RK4 uses regroups the arithmetic: equal to rounding, every branch.
+        let table = CpSurface::Table(CpTable::parse(MATRIX, "t.csv").unwrap());
+        for surface in [CpSurface::Slootweg2003, table] {
+            for beta in [0.0, 0.5, 3.0, 10.0, 30.0] {
+                let at = surface.at_pitch(beta);
+                for lambda in [1e-3, 0.3, 0.6, 2.0, 6.9, 11.0, 19.0] {
+                    let want = surface.cp(lambda, beta) / lambda;
+                    let got = at.cp_over_lambda(lambda);
+                    assert!(
+                        (got - want).abs() <= 1e-12 * want.abs().max(1e-3),
+                        "{surface:?} β {beta} λ {lambda}: {got} vs {want}"
+                    );
+                }
+            }
+        }
     }
 
     const MATRIX: &str = "lambda\\beta, 0, 10\n2, 0.1, 0.05\n6, 0.4, 0.2\n10, 0.2, 0.1\n";

@@ -46,6 +46,45 @@ pub struct PlantOutput {
     pub energy_j: f64,
 }
 
+/// The right-hand side of (6) over one control period: wind, machine torque and pitch request
+/// held, so that everything but ω_M is computed once per period (RK4 evaluates it four times).
+#[derive(Clone, Copy, Debug)]
+struct DriveTrainRhs<'a> {
+    cp: crate::model::cp::CpAtPitch<'a>,
+    /// λ / ω_M = r / (g_r v) (0 without wind).
+    lambda_per_speed: f64,
+    /// m_T / g_r per unit c_P/λ: ½ρπr³v² / g_r (0 without wind).
+    torque_scale: f64,
+    inv_inertia: f64,
+    m_m: f64,
+    pitch: PitchMode,
+    rated_speed: f64,
+}
+
+impl DriveTrainRhs<'_> {
+    /// d/dt of (ω_M, E) at `x`.
+    #[inline]
+    fn derivative(&self, x: &Vector2<f64>) -> Vector2<f64> {
+        let w = x[0].max(0.0);
+        if let PitchMode::Hold(_) = self.pitch {
+            return Vector2::new(0.0, -w * self.m_m);
+        }
+        // λ is floored at 10⁻³ as in `Turbine::aero_torque`.
+        let aero = if self.torque_scale > 0.0 {
+            self.torque_scale
+                * self
+                    .cp
+                    .cp_over_lambda((w * self.lambda_per_speed).max(1e-3))
+        } else {
+            0.0
+        };
+        let net = aero + self.m_m;
+        let pinned = self.pitch == PitchMode::LimitRatedSpeed && w >= self.rated_speed && net > 0.0;
+        let dw = if pinned { 0.0 } else { net * self.inv_inertia };
+        Vector2::new(dw, -w * self.m_m)
+    }
+}
+
 /// The drive train of one turbine with deviation factor γ.
 #[derive(Clone, Debug)]
 pub struct GammaPlant {
@@ -90,6 +129,32 @@ impl GammaPlant {
         self.turbine.aero_torque(generator_speed / g, wind, beta) / g + m_m
     }
 
+    /// The right-hand side of (6) for one control period's wind, torque and pitch request.
+    #[inline]
+    fn rhs(&self, m_m: f64, wind: f64, pitch: PitchMode) -> DriveTrainRhs<'_> {
+        let t = &self.turbine;
+        let p = t.params();
+        let g = p.gear_ratio;
+        let (lambda_per_speed, torque_scale) = if wind > 0.0 {
+            // λ = r ω_M / (g_r v); m_T / g_r = ½ρπr³v² (c_P/λ) / g_r, as `Turbine::aero_torque`.
+            (
+                p.rotor_radius / (g * wind),
+                t.half_rho_area() * p.rotor_radius * wind * wind / g,
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        DriveTrainRhs {
+            cp: t.surface().at_pitch(t.mpp().beta_opt_deg),
+            lambda_per_speed,
+            torque_scale,
+            inv_inertia: 1.0 / p.inertia,
+            m_m,
+            pitch,
+            rated_speed: t.rated_generator_speed(),
+        }
+    }
+
     /// d/dt of (ω_M, E): (6), with the ideal pitch holding ω_M at ω_M,nom when asked and the
     /// wind would accelerate the rotor past it.
     #[inline]
@@ -100,20 +165,7 @@ impl GammaPlant {
         wind: f64,
         pitch: PitchMode,
     ) -> Vector2<f64> {
-        let w = x[0].max(0.0);
-        if let PitchMode::Hold(_) = pitch {
-            return Vector2::new(0.0, -w * m_m);
-        }
-        let net = self.net_torque_at_optimal_pitch(w, wind, m_m);
-        let pinned = pitch == PitchMode::LimitRatedSpeed
-            && w >= self.turbine.rated_generator_speed()
-            && net > 0.0;
-        let dw = if pinned {
-            0.0
-        } else {
-            net / self.turbine.params().inertia
-        };
-        Vector2::new(dw, -w * m_m)
+        self.rhs(m_m, wind, pitch).derivative(x)
     }
 
     /// Integrates one control period `dt` [s] with the command held (zero-order hold) and
@@ -158,12 +210,13 @@ impl GammaPlant {
         }
         let h = dt / self.substeps as f64;
         let w_nom = self.turbine.rated_generator_speed();
+        let rhs = self.rhs(m_m, wind, pitch);
         let mut x = Vector2::new(state.generator_speed, 0.0);
         for _ in 0..self.substeps {
-            let k1 = self.derivative(&x, m_m, wind, pitch);
-            let k2 = self.derivative(&(x + k1 * (h / 2.0)), m_m, wind, pitch);
-            let k3 = self.derivative(&(x + k2 * (h / 2.0)), m_m, wind, pitch);
-            let k4 = self.derivative(&(x + k3 * h), m_m, wind, pitch);
+            let k1 = rhs.derivative(&x);
+            let k2 = rhs.derivative(&(x + k1 * (h / 2.0)));
+            let k3 = rhs.derivative(&(x + k2 * (h / 2.0)));
+            let k4 = rhs.derivative(&(x + k3 * h));
             x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
             if pitch == PitchMode::LimitRatedSpeed && x[0] > w_nom {
                 x[0] = w_nom;

@@ -243,6 +243,12 @@ impl Turbine {
         &self.params
     }
 
+    /// ½ρπr² [kg/m].
+    #[inline]
+    pub fn half_rho_area(&self) -> f64 {
+        self.half_rho_area
+    }
+
     /// The c_P surface.
     pub fn surface(&self) -> &CpSurface {
         &self.surface
