@@ -109,8 +109,13 @@ impl GammaEstimator {
         // `max` also maps a NaN or negative period to no drift.
         let predicted =
             (self.state.variance + self.drift_rate * dt.max(0.0)).min(self.max_variance);
-        let ratio = (measured / reference).clamp(-RATIO_LIMIT, RATIO_LIMIT);
-        let scale = self.state.gamma.abs().max(self.min_power / reference.abs());
+        let inv_reference = 1.0 / reference;
+        let ratio = (measured * inv_reference).clamp(-RATIO_LIMIT, RATIO_LIMIT);
+        let scale = self
+            .state
+            .gamma
+            .abs()
+            .max(self.min_power * inv_reference.abs());
         let noise = (self.meter_accuracy * scale).powi(2);
         let total = predicted + noise;
         if !(total > 0.0) {
@@ -119,8 +124,8 @@ impl GammaEstimator {
         }
         let gain = predicted / total;
         self.state.gamma += gain * (ratio - self.state.gamma);
-        // P⁻ R / (P⁻ + R): the same as (1 − K) P⁻, in a form that stays positive.
-        self.state.variance = predicted * noise / total;
+        // K R = P⁻ R / (P⁻ + R): the same as (1 − K) P⁻, in a form that stays positive.
+        self.state.variance = gain * noise;
         true
     }
 

@@ -221,7 +221,8 @@ pub struct TorqueMonitor {
     estimator: GammaEstimator,
     detector: CusumDetector,
     meter_accuracy: f64,
-    rated_power: f64,
+    /// 1 / rated power [1/W]: readings in per-unit.
+    inv_rated_power: f64,
     /// |m_M,ref| from which the reference counts as at the limit [N m].
     limit_from: Option<f64>,
     level: AlarmLevel,
@@ -256,7 +257,7 @@ impl TorqueMonitor {
             ),
             detector: CusumDetector::new(params.cusum_drift, params.cusum_threshold),
             meter_accuracy,
-            rated_power,
+            inv_rated_power: 1.0 / rated_power,
             limit_from: torque_limit.map(|l| l * (1.0 - TORQUE_LIMIT_TOLERANCE)),
             level: AlarmLevel::Stale,
             episode: AlarmLevel::Ok,
@@ -269,8 +270,8 @@ impl TorqueMonitor {
     /// One observation: updates the estimate and the detector unless it is held (see the
     /// module docs), then the level; records an [`Alarm`] on an upward transition.
     pub fn observe(&mut self, o: &Observation) -> Estimate {
-        let reference = o.reference_power() / self.rated_power;
-        let measured = o.measured_power / self.rated_power;
+        let reference = o.reference_power() * self.inv_rated_power;
+        let measured = o.measured_power * self.inv_rated_power;
         self.last_used = o.producing && self.estimator.update(o.dt, reference, measured);
         if self.last_used {
             let z = normalised_residual(reference, measured, self.meter_accuracy);

@@ -246,9 +246,11 @@ impl PlantCore {
         Some((a.wind.sequence, a.step))
     }
 
+    #[inline]
     fn faults(&mut self) -> &mut TurbineFaults {
+        let (scenario, rated_torque) = (&self.scenario, self.rated_torque);
         self.faults
-            .get_or_insert_with(|| self.scenario.instantiate(self.rated_torque, 0.0))
+            .get_or_insert_with(|| instantiate_cold(scenario, rated_torque))
     }
 
     /// A wind sample arrives (in order; in the dynamic method only when none is under way).
@@ -373,7 +375,7 @@ impl PlantCore {
     /// Paced runs: the next sample has come before this one's time was up; its energy so far.
     pub fn cut_short(&mut self) -> Option<EnergyOut> {
         let a = self.active.pop_front()?;
-        Some(self.energy_of(&a))
+        Some(Self::energy_of(&a))
     }
 
     fn missing(&self, w: &WindInput) -> EnergyOut {
@@ -391,7 +393,7 @@ impl PlantCore {
         }
     }
 
-    fn energy_of(&self, a: &Active) -> EnergyOut {
+    fn energy_of(a: &Active) -> EnergyOut {
         EnergyOut {
             sequence: a.wind.sequence,
             end_time: a.wind.time + a.wind.duration,
@@ -435,14 +437,6 @@ impl PlantCore {
             }
         }
         Ok(())
-    }
-
-    /// The rotor's wind in control period `step` of the sample.
-    fn wind_at(&self, step: u32, w: &WindInput) -> f64 {
-        self.winds
-            .get(step as usize)
-            .copied()
-            .unwrap_or(w.true_speed)
     }
 
     /// The steady-state method's starting state: the equilibrium of the plant's own torque
@@ -532,24 +526,30 @@ impl PlantCore {
         (beta, lambda, turbine.cp(lambda, beta))
     }
 
-    /// Dynamic: one control period under the command as the converter receives it.
+    /// Dynamic: one control period under the command as the converter receives it. The sample
+    /// under way stays where it is (it is the front of `active`).
     fn period(&mut self, sent: &TorqueCommand) -> Result<PlantStep, GraphError> {
-        let applied = self.faults().commands.deliver(*sent);
-        let Some(mut a) = self.active.pop_front() else {
+        let (scenario, rated_torque) = (&self.scenario, self.rated_torque);
+        let faults = self
+            .faults
+            .get_or_insert_with(|| instantiate_cold(scenario, rated_torque));
+        let applied = faults.commands.deliver(*sent);
+        let Some(a) = self.active.front_mut() else {
             return Err(GraphError::NoSample(0, 0));
         };
         let mut state = self.carried.unwrap_or(a.start);
         let t = a.wind.time + a.run.elapsed();
         let dt = a.run.next_period();
-        let wind = self.wind_at(a.step, &a.wind);
+        let wind = self
+            .winds
+            .get(a.step as usize)
+            .copied()
+            .unwrap_or(a.wind.true_speed);
         let gamma = self.plant.gamma();
-        let m_m = self
-            .faults()
-            .torque
-            .machine_torque(gamma, applied.torque_ref, t);
+        let m_m = faults.torque.machine_torque(gamma, applied.torque_ref, t);
         a.run
             .apply_torque(&self.plant, &mut state, m_m, applied.pitch, wind);
-        self.faults().torque.advance(m_m, dt);
+        faults.torque.advance(m_m, dt);
         if sent.torque_ref != 0.0 {
             a.torque_factor_sum += m_m / sent.torque_ref;
             a.torque_periods += 1;
@@ -559,13 +559,14 @@ impl PlantCore {
         self.carried = Some(state);
         self.last_period = (m_m, applied.torque_ref, applied.pitch);
         if a.run.finished() {
-            return Ok(PlantStep::Energy(None, self.energy_of(&a)));
+            let energy = Self::energy_of(a);
+            self.active.pop_front();
+            return Ok(PlantStep::Energy(None, energy));
         }
         let key = (a.wind.sequence, a.step);
-        let period = self.last_key.unwrap_or(key);
         let time = a.wind.time + a.run.elapsed();
         let w = a.wind;
-        self.active.push_front(a);
+        let period = self.last_key.unwrap_or(key);
         let out = self.state_out(
             key,
             time,
@@ -612,7 +613,7 @@ impl PlantCore {
             &w,
             true,
         );
-        let mut e = self.energy_of(&a);
+        let mut e = Self::energy_of(&a);
         e.control_steps = 0;
         Ok(PlantStep::Energy(Some(out), e))
     }
@@ -658,6 +659,14 @@ impl PlantCore {
             law(speed),
         )
     }
+}
+
+/// The scenario's fault models for a plant that got a command before any sample (out of
+/// protocol; kept out of line so that the per-period paths stay small).
+#[cold]
+#[inline(never)]
+fn instantiate_cold(scenario: &FaultScenario, rated_torque: f64) -> TurbineFaults {
+    scenario.instantiate(rated_torque, 0.0)
 }
 
 /// The regime controller of one turbine, with the optional compensation of §3 (it divides its
