@@ -280,11 +280,33 @@ impl MonitorBooks {
         }
     }
 
+    /// Books for a run of `samples` wind samples (the series' points are allocated once).
+    pub fn with_capacity(samples: usize) -> Self {
+        MonitorBooks {
+            result: MonitorResult {
+                series: Vec::with_capacity(samples),
+                ..MonitorResult::default()
+            },
+            ..MonitorBooks::default()
+        }
+    }
+
+    /// As [`MonitorBooks::result`], without copying the series.
+    pub fn into_result(self) -> MonitorResult {
+        MonitorResult {
+            gamma_hat_rms_error: self.rms_error(),
+            ..self.result
+        }
+    }
+
+    fn rms_error(&self) -> Option<f64> {
+        (self.counted > 0).then(|| (self.squared_error / self.counted as f64).sqrt())
+    }
+
     /// The findings so far.
     pub fn result(&self) -> MonitorResult {
         MonitorResult {
-            gamma_hat_rms_error: (self.counted > 0)
-                .then(|| (self.squared_error / self.counted as f64).sqrt()),
+            gamma_hat_rms_error: self.rms_error(),
             ..self.result.clone()
         }
     }

@@ -94,7 +94,7 @@ pub fn run_extended(
     method: Method,
     ext: &Extensions,
 ) -> Result<ExtendedRun, StudyError> {
-    let mut lane = Lane::new(turbine, gamma, method, ext)?;
+    let mut lane = Lane::new(turbine, gamma, method, ext, series.len())?;
     for i in 0..series.len() {
         lane.sample(&wind_input(series, i, ext), None)?;
     }
@@ -122,11 +122,13 @@ fn graph_error(e: GraphError) -> StudyError {
 }
 
 impl Lane {
+    /// A lane for a series of `samples` wind samples.
     fn new(
         turbine: &Turbine,
         gamma: f64,
         method: Method,
         ext: &Extensions,
+        samples: usize,
     ) -> Result<Self, StudyError> {
         let plant = PlantCore::new(turbine, gamma, method, &ext.scenario)?;
         let controller = ControllerCore::new(turbine, ext.compensate);
@@ -149,7 +151,7 @@ impl Lane {
             controller,
             monitor,
             books: TurbineBooks::new("in-process", method),
-            monitor_books: MonitorBooks::default(),
+            monitor_books: MonitorBooks::with_capacity(samples),
             sample_gamma_hat: 1.0,
             failed: None,
         })
@@ -226,7 +228,7 @@ impl Lane {
             .map_err(|e| StudyError::Graph(e.to_string()))?;
         Ok(ExtendedRun {
             run,
-            monitor: self.monitor.map(|_| self.monitor_books.result()),
+            monitor: self.monitor.map(|_| self.monitor_books.into_result()),
         })
     }
 }
@@ -374,7 +376,7 @@ pub fn run_extended_study(
     }
     let mut lanes = jobs
         .iter()
-        .map(|&(g, e)| Lane::new(turbine, g, method, e))
+        .map(|&(g, e)| Lane::new(turbine, g, method, e, series.len()))
         .collect::<Result<Vec<_>, _>>()?;
     run_lanes(turbine, series, method, ext, &mut lanes)?;
     let mut results = lanes
@@ -387,13 +389,14 @@ pub fn run_extended_study(
         Some(r) if ext.scenario.is_static() => r.run.clone(),
         _ => ideal_reference(turbine, series, method, ext)?,
     };
+    let (runs, monitors) = results.into_iter().map(|r| (r.run, r.monitor)).unzip();
     Ok(ExtendedStudy {
         study: Study {
             method,
-            runs: results.iter().map(|r| r.run.clone()).collect(),
+            runs,
             reference,
         },
-        monitors: results.iter().map(|r| r.monitor.clone()).collect(),
+        monitors,
         compensated,
     })
 }
