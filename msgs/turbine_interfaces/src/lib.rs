@@ -660,8 +660,8 @@ mod tests {
         names.sort();
         let mut registered: Vec<String> = registry::KNOWN
             .iter()
-            .filter_map(|t| t.name.strip_prefix("turbine_msgs/msg/"))
-            .map(|n| format!("{n}.msg"))
+            .filter(|t| t.package == "turbine_msgs")
+            .map(|t| format!("{}.msg", t.type_name))
             .collect();
         registered.sort();
         assert_eq!(names, registered, "msg files vs registry::KNOWN");

@@ -2,46 +2,66 @@
 //! time (the bag recorder and `turbine echo`, which subscribe to them by name): the name, its
 //! `ros2msg` schema text and its fields.
 
-use crate::{
-    Clock, DiagnosticArray, EnergyReport, GammaEstimate, GeneratorState, Header, MonitorSample,
-    RecorderProgress, RosMessage, SampleEnergy, StudyProgress, Time, TorqueCommand, WindSample,
-    schema_text,
-};
+use crate::{RosMessage, schema_text};
+
+/// Calls the macro `$m!` with the path of every message type this project knows, ours first:
+/// the one list that [`KNOWN`], `turbine echo` and the bag recorder all expand (each needs the
+/// types themselves, not only their names, to subscribe to them).
+#[macro_export]
+macro_rules! for_each_known_type {
+    ($m:ident) => {
+        $m! {
+            $crate::WindSample,
+            $crate::GeneratorState,
+            $crate::TorqueCommand,
+            $crate::SampleEnergy,
+            $crate::EnergyReport,
+            $crate::StudyProgress,
+            $crate::RecorderProgress,
+            $crate::GammaEstimate,
+            $crate::MonitorSample,
+            $crate::DiagnosticArray,
+            $crate::Clock,
+            $crate::Header,
+            $crate::Time
+        }
+    };
+}
 
 /// A message type known at run time.
 pub struct KnownType {
-    /// `pkg/msg/Name`.
-    pub name: &'static str,
+    /// Its package, e.g. `turbine_msgs`.
+    pub package: &'static str,
+    /// Its type name, e.g. `WindSample`.
+    pub type_name: &'static str,
     /// The `ros2msg` schema (definition + dependency blocks).
     pub schema: fn() -> String,
     /// (name, type) of each field, in definition order.
     pub fields: fn() -> Vec<(&'static str, String)>,
 }
 
+impl KnownType {
+    /// `pkg/msg/Name`.
+    pub fn full_name(&self) -> String {
+        format!("{}/msg/{}", self.package, self.type_name)
+    }
+}
+
 macro_rules! known {
-    ($($t:ty => $name:literal),* $(,)?) => {
-        /// The types, ours first.
+    ($($t:ty),* $(,)?) => {
+        /// The types, ours first (the list of [`for_each_known_type`]).
         pub const KNOWN: &[KnownType] = &[
-            $(KnownType { name: $name, schema: schema_text::<$t>, fields: <$t as RosMessage>::fields },)*
+            $(KnownType {
+                package: <$t as RosMessage>::PACKAGE,
+                type_name: <$t as RosMessage>::NAME,
+                schema: schema_text::<$t>,
+                fields: <$t as RosMessage>::fields,
+            },)*
         ];
     };
 }
 
-known! {
-    WindSample => "turbine_msgs/msg/WindSample",
-    GeneratorState => "turbine_msgs/msg/GeneratorState",
-    TorqueCommand => "turbine_msgs/msg/TorqueCommand",
-    SampleEnergy => "turbine_msgs/msg/SampleEnergy",
-    EnergyReport => "turbine_msgs/msg/EnergyReport",
-    StudyProgress => "turbine_msgs/msg/StudyProgress",
-    RecorderProgress => "turbine_msgs/msg/RecorderProgress",
-    GammaEstimate => "turbine_msgs/msg/GammaEstimate",
-    MonitorSample => "turbine_msgs/msg/MonitorSample",
-    DiagnosticArray => "diagnostic_msgs/msg/DiagnosticArray",
-    Clock => "rosgraph_msgs/msg/Clock",
-    Header => "std_msgs/msg/Header",
-    Time => "builtin_interfaces/msg/Time",
-}
+for_each_known_type!(known);
 
 /// The type named `name` (`pkg/msg/Name`; `pkg/Name` is accepted too).
 pub fn find(name: &str) -> Option<&'static KnownType> {
@@ -49,7 +69,7 @@ pub fn find(name: &str) -> Option<&'static KnownType> {
         [pkg, ty] => format!("{pkg}/msg/{ty}"),
         _ => name.to_string(),
     };
-    KNOWN.iter().find(|t| t.name == full)
+    KNOWN.iter().find(|t| t.full_name() == full)
 }
 
 /// The DDS type name of a ROS 2 type (`turbine_msgs/msg/WindSample` →
@@ -84,12 +104,15 @@ mod tests {
                 schema.contains("\nMSG: std_msgs/Header\n"),
                 has_header,
                 "{}",
-                t.name
+                t.full_name()
             );
-            assert_eq!(find(t.name).map(|k| k.name), Some(t.name));
+            assert_eq!(
+                find(&t.full_name()).map(|k| k.full_name()),
+                Some(t.full_name())
+            );
         }
         assert_eq!(
-            find("turbine_msgs/WindSample").unwrap().name,
+            find("turbine_msgs/WindSample").unwrap().full_name(),
             "turbine_msgs/msg/WindSample"
         );
         assert!(find("std_msgs/msg/Float64").is_none());

@@ -21,7 +21,7 @@ use futures::StreamExt;
 use futures::future::LocalBoxFuture;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use turbine_interfaces::{self as msg, RosMessage};
+use turbine_interfaces::RosMessage;
 use turbine_ros::graph::{Offered, TopicInfo};
 use turbine_ros::tools::ToolNode;
 
@@ -202,31 +202,20 @@ fn boxed<M: Serialize + DeserializeOwned + 'static>(
     Box::pin(echo_typed::<M>(job))
 }
 
-/// The types `turbine echo` can subscribe to: every type of `turbine_interfaces::registry::KNOWN`
-/// and `/rosout`'s `rcl_interfaces/msg/Log`.
+/// The types `turbine echo` can subscribe to: every type the project knows
+/// ([`turbine_interfaces::for_each_known_type`]) and `/rosout`'s `rcl_interfaces/msg/Log`.
 fn echo_types() -> Vec<(String, EchoFn)> {
-    fn entry<M: RosMessage>() -> (String, EchoFn) {
-        (M::full_name(), boxed::<M>)
+    macro_rules! entries {
+        ($($t:ty),*) => {
+            vec![$((<$t as RosMessage>::full_name(), boxed::<$t> as EchoFn)),*]
+        };
     }
-    vec![
-        entry::<msg::WindSample>(),
-        entry::<msg::GeneratorState>(),
-        entry::<msg::TorqueCommand>(),
-        entry::<msg::SampleEnergy>(),
-        entry::<msg::EnergyReport>(),
-        entry::<msg::StudyProgress>(),
-        entry::<msg::RecorderProgress>(),
-        entry::<msg::GammaEstimate>(),
-        entry::<msg::MonitorSample>(),
-        entry::<msg::DiagnosticArray>(),
-        entry::<msg::Clock>(),
-        entry::<msg::Header>(),
-        entry::<msg::Time>(),
-        (
-            "rcl_interfaces/msg/Log".to_string(),
-            boxed::<ros2_client::Log> as EchoFn,
-        ),
-    ]
+    let mut types = turbine_interfaces::for_each_known_type!(entries);
+    types.push((
+        "rcl_interfaces/msg/Log".to_string(),
+        boxed::<ros2_client::Log> as EchoFn,
+    ));
+    types
 }
 
 /// A fully qualified topic name (`wind` → `/wind`).
@@ -383,9 +372,7 @@ mod tests {
     #[test]
     fn every_known_type_can_be_echoed() {
         let names: Vec<String> = echo_types().into_iter().map(|(n, _)| n).collect();
-        for t in turbine_interfaces::registry::KNOWN {
-            assert!(names.iter().any(|n| n == t.name), "{} has no echo", t.name);
-        }
+        assert_eq!(names.len(), turbine_interfaces::registry::KNOWN.len() + 1);
         assert!(names.iter().any(|n| n == "rcl_interfaces/msg/Log"));
         // And rosout's Log keeps its field order.
         let log = to_field(&ros2_client::Log {

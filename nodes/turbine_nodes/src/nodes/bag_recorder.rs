@@ -103,27 +103,6 @@ impl Sequenced for DiagnosticArray {}
 impl Sequenced for Header {}
 impl Sequenced for Time {}
 
-/// Calls `$m!` with every type the recorder can record: each of the registry's
-/// (`turbine_interfaces::registry::KNOWN`, checked by a test).
-macro_rules! recordable_types {
-    ($m:ident) => {
-        $m!(
-            WindSample,
-            GeneratorState,
-            TorqueCommand,
-            SampleEnergy,
-            EnergyReport,
-            StudyProgress,
-            RecorderProgress,
-            GammaEstimate,
-            MonitorSample,
-            DiagnosticArray,
-            Clock,
-            Header,
-            Time
-        )
-    };
-}
 impl Sequenced for StudyProgress {}
 impl Sequenced for EnergyReport {}
 impl Sequenced for RecorderProgress {}
@@ -176,12 +155,12 @@ fn subscribe_by_name(
             })*
         };
     }
-    recordable_types!(by_name);
+    turbine_interfaces::for_each_known_type!(by_name);
     bail!(
         "topic {topic}: type {type_name} is unknown to this build (known: {})",
         registry::KNOWN
             .iter()
-            .map(|t| t.name)
+            .map(|t| t.full_name())
             .collect::<Vec<_>>()
             .join(", ")
     )
@@ -361,12 +340,13 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
      -> Result<()> {
         let known = registry::find(type_name)
             .ok_or_else(|| anyhow!("topic {name}: type {type_name} is unknown to this build"))?;
-        let id = bag.add_topic(name, known.name, &(known.schema)(), &[offered(qos)])?;
+        let known_name = known.full_name();
+        let id = bag.add_topic(name, &known_name, &(known.schema)(), &[offered(qos)])?;
         let index = recorded.len();
         incoming.push(subscribe_by_name(
             node,
             name,
-            known.name,
+            &known_name,
             index,
             &reader_qos(qos),
         )?);
@@ -679,25 +659,4 @@ fn sequence_problem(r: &Recorded, pos: (u64, u32)) -> Option<String> {
         Some((ls, _)) => seq == ls + 1,
     };
     (!ok).then(|| format!("{}: message {}/{} after {:?}", r.name, seq, step, r.last))
-}
-
-#[cfg(test)]
-mod recordable_tests {
-    use super::*;
-
-    #[test]
-    fn the_recorder_records_every_type_of_the_registry() {
-        macro_rules! names {
-            ($($t:ty),*) => { vec![$(<$t>::full_name()),*] };
-        }
-        let recordable: Vec<String> = recordable_types!(names);
-        for t in registry::KNOWN {
-            assert!(
-                recordable.iter().any(|r| r == t.name),
-                "{} cannot be recorded",
-                t.name
-            );
-        }
-        assert_eq!(recordable.len(), registry::KNOWN.len());
-    }
 }
