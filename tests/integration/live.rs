@@ -226,7 +226,9 @@ fn live_tools_watch_a_launched_turbine() {
         .lines()
         .find(|l| l.starts_with("/clock ["))
         .expect("/clock listed");
-    assert!(clock.contains("rosgraph_msgs/msg/Clock"), "{clock}");
+    // Exactly one type on /clock (no node, nor this tool, subscribes it as
+    // builtin_interfaces/msg/Time, as ros2-client's spinner would).
+    assert_eq!(clock, "/clock [rosgraph_msgs/msg/Clock]");
     assert_eq!(
         tool_ok(DOMAIN, &["topics", "-c"]).trim(),
         names.len().to_string()

@@ -5,6 +5,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use turbine_core::params::Parameters;
 use turbine_tests::{
     KillOnDrop, assert_results_match, bin_dir, command, head_of, launch_file, lines_of, stderr,
     stdout, wait_timeout,
@@ -342,6 +343,60 @@ fn declared_parameters_are_visible_through_the_parameter_services() {
     assert_eq!(
         stdout(&o),
         "gamma: Double value is: 0.8\nmethod: String value is: dynamic\nrotor_radius: Double value is: 40.0\n"
+    );
+    // ros2 param describe: the parameter struct's doc comment, read-only.
+    let gamma_doc = turbine_core::model::plant::PlantParams::default()
+        .descriptors()
+        .into_iter()
+        .find(|d| d.name == "gamma")
+        .unwrap()
+        .description;
+    let o = param(&["describe", "/p/generator_plant", "gamma", "method"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.starts_with(&format!(
+            "Parameter name: gamma\n  Type: double\n  Description: {gamma_doc}\n  Constraints:\n    Read only: true\n"
+        )),
+        "{text}"
+    );
+    assert!(
+        text.contains("Parameter name: method\n  Type: string\n"),
+        "{text}"
+    );
+    let o = param(&["describe", "/p/generator_plant", "gama"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    assert!(
+        stderr(&o).contains("`gama` is not declared"),
+        "{}",
+        stderr(&o)
+    );
+    // ros2 param set: parameters are read at start-up; only the value the node has is accepted.
+    let o = param(&["set", "/p/generator_plant", "gamma", "0.8"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o), "Set parameter successful\n");
+    let o = param(&["set", "/p/generator_plant", "gamma", "0.7"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    assert!(
+        stderr(&o).contains("setting parameter failed: parameter `gamma` is read at start-up")
+            && stderr(&o).contains("-p gamma:=VALUE"),
+        "{}",
+        stderr(&o)
+    );
+    let o = param(&["set", "/p/generator_plant", "gama", "0.7"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("`gama` is not declared"),
+        "{}",
+        stderr(&o)
+    );
+    // The value the node has is still the one it started with.
+    let o = param(&["get", "/p/generator_plant", "gamma"]);
+    assert_eq!(
+        stdout(&o),
+        "gamma: Double value is: 0.8\n",
+        "{}",
+        stderr(&o)
     );
     // γ exists only in the plant.
     let o = param(&["list", "/p/regime_controller"]);

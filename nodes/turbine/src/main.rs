@@ -146,6 +146,31 @@ enum ParamCommand {
         #[arg(long, default_value = "10")]
         timeout: f64,
     },
+    /// Describe parameters: type, description, constraints (like `ros2 param describe NODE
+    /// NAME`).
+    Describe {
+        /// Fully qualified node name.
+        node: String,
+        /// Parameter names.
+        #[arg(required = true)]
+        names: Vec<String>,
+        /// Seconds to wait for the node.
+        #[arg(long, default_value = "10")]
+        timeout: f64,
+    },
+    /// Set a parameter (like `ros2 param set NODE NAME VALUE`; the value is YAML, as for `-p`).
+    /// Our nodes read their parameters at start-up and refuse a change with the reason.
+    Set {
+        /// Fully qualified node name.
+        node: String,
+        /// Parameter name.
+        name: String,
+        /// The value (`0.9`, `true`, `dynamic`, `[1, 2]`).
+        value: String,
+        /// Seconds to wait for the node.
+        #[arg(long, default_value = "10")]
+        timeout: f64,
+    },
 }
 
 #[derive(Args)]
@@ -477,6 +502,41 @@ fn scenario_info(faults: Option<&Path>, ext: &Extensions) -> ScenarioInfo {
     }
 }
 
+/// How `ros2 param get` prints a value.
+fn value_text(value: &ros2_client::parameters::ParameterValue) -> String {
+    use ros2_client::parameters::ParameterValue as V;
+    match value {
+        V::NotSet => "Parameter not set.".to_string(),
+        V::Boolean(b) => format!("Boolean value is: {b}"),
+        V::Integer(i) => format!("Integer value is: {i}"),
+        V::Double(d) => format!("Double value is: {d:?}"),
+        V::String(s) => format!("String value is: {s}"),
+        V::ByteArray(v) => format!("Byte values are: {v:?}"),
+        V::BooleanArray(v) => format!("Boolean values are: {v:?}"),
+        V::IntegerArray(v) => format!("Integer values are: {v:?}"),
+        V::DoubleArray(v) => format!("Double values are: {v:?}"),
+        V::StringArray(v) => format!("String values are: {v:?}"),
+    }
+}
+
+/// How `ros2 param describe` names a type (`rcl_interfaces/msg/ParameterType`); `None` for
+/// `NOT_SET`, an undeclared parameter.
+fn parameter_type_name(code: u8) -> Option<&'static str> {
+    use ros2_client::parameters::raw::ParameterType as T;
+    Some(match code {
+        T::BOOL => "boolean",
+        T::INTEGER => "integer",
+        T::DOUBLE => "double",
+        T::STRING => "string",
+        T::BYTE_ARRAY => "byte array",
+        T::BOOL_ARRAY => "boolean array",
+        T::INTEGER_ARRAY => "integer array",
+        T::DOUBLE_ARRAY => "double array",
+        T::STRING_ARRAY => "string array",
+        _ => return None,
+    })
+}
+
 fn param(cmd: ParamCommand) -> Result<()> {
     use ros2_client::parameters::ParameterValue as V;
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -501,19 +561,49 @@ fn param(cmd: ParamCommand) -> Result<()> {
                     .context("--timeout: seconds expected")?;
                 let values = tool.get_parameters(&node, &names, timeout).await?;
                 for (name, value) in names.iter().zip(values) {
-                    let text = match value {
-                        V::NotSet => bail!("{node}: parameter `{name}` is not set"),
-                        V::Boolean(b) => format!("Boolean value is: {b}"),
-                        V::Integer(i) => format!("Integer value is: {i}"),
-                        V::Double(d) => format!("Double value is: {d:?}"),
-                        V::String(s) => format!("String value is: {s}"),
-                        V::ByteArray(v) => format!("Byte values are: {v:?}"),
-                        V::BooleanArray(v) => format!("Boolean values are: {v:?}"),
-                        V::IntegerArray(v) => format!("Integer values are: {v:?}"),
-                        V::DoubleArray(v) => format!("Double values are: {v:?}"),
-                        V::StringArray(v) => format!("String values are: {v:?}"),
+                    if value == V::NotSet {
+                        bail!("{node}: parameter `{name}` is not set");
+                    }
+                    println!("{name}: {}", value_text(&value));
+                }
+            }
+            ParamCommand::Describe {
+                node,
+                names,
+                timeout,
+            } => {
+                let timeout = std::time::Duration::try_from_secs_f64(timeout)
+                    .context("--timeout: seconds expected")?;
+                let descriptors = tool.describe_parameters(&node, &names, timeout).await?;
+                for d in descriptors {
+                    let Some(type_name) = parameter_type_name(d.r#type) else {
+                        bail!("{node}: parameter `{}` is not declared", d.name);
                     };
-                    println!("{name}: {text}");
+                    println!("Parameter name: {}", d.name);
+                    println!("  Type: {type_name}");
+                    println!("  Description: {}", d.description);
+                    println!("  Constraints:");
+                    if d.read_only {
+                        println!("    Read only: true");
+                    }
+                    if !d.additional_constraints.is_empty() {
+                        println!("    {}", d.additional_constraints);
+                    }
+                }
+            }
+            ParamCommand::Set {
+                node,
+                name,
+                value,
+                timeout,
+            } => {
+                let timeout = std::time::Duration::try_from_secs_f64(timeout)
+                    .context("--timeout: seconds expected")?;
+                let parsed = turbine_core::params::file::parse_value_text(&name, &value)?;
+                let value = turbine_ros::node::to_ros_value(&parsed);
+                match tool.set_parameter(&node, &name, value, timeout).await? {
+                    Ok(()) => println!("Set parameter successful"),
+                    Err(reason) => bail!("{node}: setting parameter failed: {reason}"),
                 }
             }
         }

@@ -22,7 +22,7 @@ use futures::StreamExt;
 use turbine_interfaces::{GeneratorState, TorqueCommand};
 use turbine_nodes::{reader_qos, step_qos};
 use turbine_ros::args::RosArgs;
-use turbine_ros::node::{NodeHost, wait_for_subscribers};
+use turbine_ros::node::NodeHost;
 
 const STATE: &str = "/ping_pong/state";
 const COMMAND: &str = "/ping_pong/command";
@@ -98,11 +98,6 @@ async fn ping(seconds: f64) -> Result<()> {
     let mut node = host.start("ping_pong_ping", RosArgs::default(), &mut [])?;
     let states = node.publisher::<GeneratorState>(STATE, &step_qos())?;
     let commands = node.subscription::<TorqueCommand>(COMMAND, &reader_qos(step_qos()))?;
-    if !wait_for_subscribers(&node, &states, 1, Duration::from_secs(60)).await {
-        bail!(
-            "no pong subscribed to {STATE} within 60 s (is `ping_pong pong` running on this ROS_DOMAIN_ID?)"
-        );
-    }
     let mut replies = Box::pin(commands.async_stream());
     let trip = |sequence: u64, step: u32| {
         states
@@ -114,10 +109,27 @@ async fn ping(seconds: f64) -> Result<()> {
             })
             .map_err(|e| anyhow!("publishing state {sequence}: {e:?}"))
     };
+    // The first states may leave before the pong's reader has matched this writer (and are
+    // lost then): send state 0 every 250 ms until it is answered.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        trip(0, 0)?;
+        match tokio::time::timeout(Duration::from_millis(250), replies.next()).await {
+            Ok(Some(Ok((c, _)))) if c.sequence == 0 => break,
+            Ok(Some(Ok(_))) | Err(_) => {}
+            Ok(Some(Err(e))) => bail!("command: {e:?}"),
+            Ok(None) => bail!("command stream ended"),
+        }
+        if Instant::now() >= deadline {
+            bail!(
+                "no pong answered on {COMMAND} within 60 s (is `ping_pong pong` running on this ROS_DOMAIN_ID?)"
+            );
+        }
+    }
     let warm_up = Duration::from_secs(1);
     let measured = Duration::from_secs_f64(seconds);
     let start = Instant::now();
-    let mut sequence = 0u64;
+    let mut sequence = 1u64;
     let mut round_trips = Vec::new();
     let mut measuring_since = None;
     let end = loop {

@@ -7,6 +7,7 @@
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
 //!   typed publishers and subscriptions;
+//! - [`parameter_services`]: the node's `rcl_interfaces` parameter services (`ros2 param`);
 //! - [`graph`]: the ROS graph from DDS discovery (topics, types, offered QoS, nodes of
 //!   `ros_discovery_info`) and [`tools`]: the tool node the `turbine` commands use;
 //! - [`security`]: DDS Security as SROS2 configures it, and SROS2 keystores.
@@ -22,6 +23,7 @@ pub mod inbound;
 pub mod launch;
 pub mod names;
 pub mod node;
+pub mod parameter_services;
 pub mod security;
 pub mod tools;
 

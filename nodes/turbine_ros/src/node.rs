@@ -19,6 +19,7 @@ use crate::args::{ArgsError, RosArgs};
 use crate::discovery::{Discovery, DiscoveryError};
 use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
 use crate::names::NodeIdentity;
+use crate::parameter_services::{self, DeclaredParameter, ParameterTable};
 use crate::security::{Secured, SecurityEnv, SecurityError};
 use turbine_interfaces::DiagnosticArray;
 
@@ -181,7 +182,8 @@ pub fn apply_parameters(
     Ok(())
 }
 
-fn to_ros_value(v: &ParamValue) -> RosParamValue {
+/// A parameter value as ros2-client carries it.
+pub fn to_ros_value(v: &ParamValue) -> RosParamValue {
     match v {
         ParamValue::Bool(b) => RosParamValue::Boolean(*b),
         ParamValue::Integer(i) => RosParamValue::Integer(*i),
@@ -191,6 +193,15 @@ fn to_ros_value(v: &ParamValue) -> RosParamValue {
         ParamValue::IntegerArray(v) => RosParamValue::IntegerArray(v.clone()),
         ParamValue::DoubleArray(v) => RosParamValue::DoubleArray(v.clone()),
         ParamValue::StringArray(v) => RosParamValue::StringArray(v.clone()),
+    }
+}
+
+/// What the parameter services show of a parameter.
+fn declared_parameter(d: &turbine_core::params::ParamDescriptor) -> DeclaredParameter {
+    DeclaredParameter {
+        name: d.name.to_string(),
+        value: to_ros_value(&d.value),
+        description: d.description.to_string(),
     }
 }
 
@@ -288,9 +299,8 @@ pub fn latched_qos() -> QosProfile {
 /// starts it) or on a [`Context`] shared by the nodes of a container (one participant for them
 /// all, as `rclcpp_components`' container does). Each node keeps its own name, namespace,
 /// parameters (declared, with their services), remaps, logger name and `/rosout` writer either
-/// way; ros2-client gives every node its own spinner, `/rosout` and `/parameter_events` writers
-/// and parameter services, while the Context publishes one `ros_discovery_info` listing all of
-/// its nodes.
+/// way; every node has its own `/rosout` and `/parameter_events` writers and parameter services,
+/// while the Context publishes one `ros_discovery_info` listing all of its nodes.
 ///
 /// A host serves one node: it also keeps that node's `/rosout` handle, so that a fatal error can
 /// be logged after the node's task has ended ([`NodeHost::log_fatal`]), and tells a node that
@@ -427,8 +437,8 @@ pub struct RosNode {
 
 impl RosNode {
     /// Parses the parameters for `sets` from the command line, creates the DDS participant on
-    /// `ROS_DOMAIN_ID` and the node with every parameter declared, and spawns its spinner on the
-    /// current tokio runtime.
+    /// `ROS_DOMAIN_ID` and the node with every parameter declared, and serves its parameter
+    /// services on the current tokio runtime.
     pub fn start(
         default_name: &str,
         args: RosArgs,
@@ -439,7 +449,7 @@ impl RosNode {
 
     /// As [`RosNode::start`], on `context` when given (a participant shared with other nodes of
     /// the process: `ROS_DOMAIN_ID` is then the Context's business), else on a participant of
-    /// its own. Either way the node has its own spinner, parameters and parameter services,
+    /// its own. Either way the node has its own parameters and parameter services,
     /// `/rosout` writer and logger name.
     pub fn start_on(
         context: Option<&Context>,
@@ -466,31 +476,20 @@ impl RosNode {
             Some(c) => c.clone(),
             None => own_context(args.enclave.as_deref())?,
         };
-        let mut declared: Vec<(String, RosParamValue)> = vec![(
-            "use_sim_time".to_string(),
-            RosParamValue::Boolean(standard.use_sim_time),
-        )];
+        let mut declared = Vec::new();
+        for d in standard.descriptors() {
+            declared.push(declared_parameter(&d));
+        }
         for s in sets.iter() {
             for d in s.descriptors() {
-                declared.push((d.name.to_string(), to_ros_value(&d.value)));
+                declared.push(declared_parameter(&d));
             }
         }
-        // `/rosout` is ours (rcl's QoS), not ros2-client's.
-        let mut options = NodeOptions::new().enable_rosout(false);
-        for (name, value) in &declared {
-            options = options.declare_parameter(name, value.clone());
-        }
-        // Parameters are read once at start-up (validated as a whole there); refuse changes
-        // rather than accept values the running node would ignore.
-        options = options.parameter_validator(Box::new(move |name, value| {
-            if declared.iter().any(|(n, v)| n == name && v == value) {
-                Ok(())
-            } else {
-                Err(format!(
-                    "parameter `{name}` is read at start-up; restart the node to change it"
-                ))
-            }
-        }));
+        // `/rosout` is ours (rcl's QoS), and so are the parameter services: ros2-client's
+        // spinner would serve them, but it also subscribes `/clock` with the wrong type.
+        let options = NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false);
         let name = NodeName::new(&identity.namespace, &identity.name)
             .map_err(|e| NodeError::Dds(format!("node name: {e:?}")))?;
         let mut node = context
@@ -509,14 +508,7 @@ impl RosNode {
             writer: std::sync::Arc::new(writer),
             base_name: identity.name.clone(),
         };
-        let spinner = node
-            .spinner()
-            .map_err(|e| NodeError::Dds(format!("{e:?}")))?;
-        tokio::spawn(async move {
-            if let Err(e) = spinner.spin().await {
-                eprintln!("node spinner stopped: {e:?}");
-            }
-        });
+        parameter_services::serve(&mut node, ParameterTable::new(declared))?;
         let logger = Logger {
             rosout,
             name: identity.logger_name(),
@@ -704,21 +696,4 @@ impl RosNode {
     pub fn error(&self, message: &str) {
         self.log(LogLevel::Error, message);
     }
-}
-
-/// Waits until `publisher` has `count` matched subscriptions, bounded by `timeout`.
-pub async fn wait_for_subscribers<M: serde::Serialize>(
-    node: &RosNode,
-    publisher: &Publisher<M>,
-    count: usize,
-    timeout: Duration,
-) -> bool {
-    let deadline = tokio::time::Instant::now() + timeout;
-    while publisher.get_subscription_count(&node.node) < count {
-        if tokio::time::Instant::now() >= deadline {
-            return false;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    true
 }

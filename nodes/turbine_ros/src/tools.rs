@@ -10,7 +10,9 @@ use ros2_client::dds::{Context, Node, Subscription};
 use ros2_client::parameters::ParameterValue;
 use ros2_client::qos;
 use ros2_client::rcl_interfaces::{
-    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse,
+    DescribeParametersRequest, DescribeParametersResponse, GetParametersRequest,
+    GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest,
+    SetParametersResponse,
 };
 use ros2_client::{Name, NodeName, NodeOptions, QosProfile, ServiceMapping, ServiceTypeName};
 
@@ -29,7 +31,7 @@ fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
 }
 
 impl ToolNode {
-    /// Starts a node named `name` (in `/`), its spinner on the current tokio runtime.
+    /// Starts a node named `name` (in `/`) on the current tokio runtime.
     pub fn start(name: &str) -> Result<Self, NodeError> {
         Self::start_secured(name, &crate::security::SecurityEnv::from_env()?)
     }
@@ -43,7 +45,7 @@ impl ToolNode {
         let context = crate::node::own_context_secured(security, None)?;
         let node_name = NodeName::new("/", &format!("{name}_{}", std::process::id()))
             .map_err(dds("node name"))?;
-        let mut node = context
+        let node = context
             .new_node(
                 node_name,
                 NodeOptions::new()
@@ -51,10 +53,8 @@ impl ToolNode {
                     .start_parameter_services(false),
             )
             .map_err(dds("node"))?;
-        let spinner = node.spinner().map_err(dds("spinner"))?;
-        tokio::spawn(async move {
-            let _ = spinner.spin().await;
-        });
+        // No spinner: it would subscribe `/clock` as `builtin_interfaces/msg/Time`, a second type
+        // on the topic for as long as the tool runs (ros2-client 0.12.1, `node.rs:169`).
         Ok(ToolNode { node, context })
     }
 
@@ -231,19 +231,17 @@ impl ToolNode {
             )
             .map_err(dds("client"))?;
         let call = async {
-            client.wait_for_service(&self.node).await;
-            // Seeing the service does not mean that its request reader has matched this
-            // client's writer yet (discovery is not symmetric in time), and a request sent
-            // before is lost: ask again every second until an answer comes.
+            // A request sent before the service's request reader has matched this client's
+            // writer is lost (and discovery is not symmetric in time): ask again until an
+            // answer comes, soon at first (discovery takes about half a second), then every
+            // second.
+            let mut patience = Duration::from_millis(250);
             loop {
-                match tokio::time::timeout(
-                    Duration::from_secs(1),
-                    client.async_call_service(request.clone()),
-                )
-                .await
+                match tokio::time::timeout(patience, client.async_call_service(request.clone()))
+                    .await
                 {
                     Ok(answer) => break answer,
-                    Err(_) => continue,
+                    Err(_) => patience = (patience * 2).min(Duration::from_secs(1)),
                 }
             }
         };
@@ -298,5 +296,56 @@ impl ToolNode {
             .into_iter()
             .map(ParameterValue::from)
             .collect())
+    }
+
+    /// The descriptors of parameters `names` of node `target` (type `NOT_SET` for one it does
+    /// not declare).
+    pub async fn describe_parameters(
+        &mut self,
+        target: &str,
+        names: &[String],
+        timeout: Duration,
+    ) -> Result<Vec<ros2_client::parameters::raw::ParameterDescriptor>, NodeError> {
+        let request = DescribeParametersRequest {
+            names: names.to_vec(),
+        };
+        let response: DescribeParametersResponse = self
+            .call(
+                target,
+                "describe_parameters",
+                "DescribeParameters",
+                request,
+                timeout,
+            )
+            .await?;
+        Ok(response.values)
+    }
+
+    /// Sets parameter `name` of node `target` to `value`: the node's answer (`Err` with its
+    /// reason when it refuses).
+    pub async fn set_parameter(
+        &mut self,
+        target: &str,
+        name: &str,
+        value: ParameterValue,
+        timeout: Duration,
+    ) -> Result<Result<(), String>, NodeError> {
+        let request = SetParametersRequest {
+            parameter: vec![ros2_client::parameters::raw::Parameter {
+                name: name.to_string(),
+                value: value.into(),
+            }],
+        };
+        let response: SetParametersResponse = self
+            .call(target, "set_parameters", "SetParameters", request, timeout)
+            .await?;
+        match response.results.as_slice() {
+            [one] if one.successful => Ok(Ok(())),
+            [one] => Ok(Err(one.reason.clone())),
+            other => Err(NodeError::Dds(format!(
+                "{target}: set_parameters answered {} results for one parameter",
+                other.len()
+            ))),
+        }
     }
 }
