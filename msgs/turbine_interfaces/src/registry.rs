@@ -65,11 +65,12 @@ for_each_known_type!(known);
 
 /// The type named `name` (`pkg/msg/Name`; `pkg/Name` is accepted too).
 pub fn find(name: &str) -> Option<&'static KnownType> {
-    let full = match name.split('/').collect::<Vec<_>>()[..] {
-        [pkg, ty] => format!("{pkg}/msg/{ty}"),
-        _ => name.to_string(),
-    };
-    KNOWN.iter().find(|t| t.full_name() == full)
+    match name.split('/').collect::<Vec<_>>()[..] {
+        [pkg, ty] | [pkg, "msg", ty] => {
+            KNOWN.iter().find(|t| t.package == pkg && t.type_name == ty)
+        }
+        _ => None,
+    }
 }
 
 /// The DDS type name of a ROS 2 type (`turbine_msgs/msg/WindSample` →

@@ -537,6 +537,17 @@ fn parameter_type_name(code: u8) -> Option<&'static str> {
     })
 }
 
+impl ParamCommand {
+    /// `--timeout`, which every subcommand has.
+    fn timeout(&self) -> Result<std::time::Duration> {
+        let (ParamCommand::List { timeout, .. }
+        | ParamCommand::Get { timeout, .. }
+        | ParamCommand::Describe { timeout, .. }
+        | ParamCommand::Set { timeout, .. }) = self;
+        std::time::Duration::try_from_secs_f64(*timeout).context("--timeout: seconds expected")
+    }
+}
+
 fn param(cmd: ParamCommand) -> Result<()> {
     use ros2_client::parameters::ParameterValue as V;
     let runtime = tokio::runtime::Builder::new_current_thread()
@@ -544,21 +555,14 @@ fn param(cmd: ParamCommand) -> Result<()> {
         .build()?;
     runtime.block_on(async {
         let mut tool = turbine_ros::tools::ToolNode::start("turbine_param")?;
+        let timeout = cmd.timeout()?;
         match cmd {
-            ParamCommand::List { node, timeout } => {
-                let timeout = std::time::Duration::try_from_secs_f64(timeout)
-                    .context("--timeout: seconds expected")?;
+            ParamCommand::List { node, .. } => {
                 for name in tool.list_parameters(&node, timeout).await? {
                     println!("  {name}");
                 }
             }
-            ParamCommand::Get {
-                node,
-                names,
-                timeout,
-            } => {
-                let timeout = std::time::Duration::try_from_secs_f64(timeout)
-                    .context("--timeout: seconds expected")?;
+            ParamCommand::Get { node, names, .. } => {
                 let values = tool.get_parameters(&node, &names, timeout).await?;
                 for (name, value) in names.iter().zip(values) {
                     if value == V::NotSet {
@@ -567,13 +571,7 @@ fn param(cmd: ParamCommand) -> Result<()> {
                     println!("{name}: {}", value_text(&value));
                 }
             }
-            ParamCommand::Describe {
-                node,
-                names,
-                timeout,
-            } => {
-                let timeout = std::time::Duration::try_from_secs_f64(timeout)
-                    .context("--timeout: seconds expected")?;
+            ParamCommand::Describe { node, names, .. } => {
                 let descriptors = tool.describe_parameters(&node, &names, timeout).await?;
                 for d in descriptors {
                     let Some(type_name) = parameter_type_name(d.r#type) else {
@@ -592,13 +590,8 @@ fn param(cmd: ParamCommand) -> Result<()> {
                 }
             }
             ParamCommand::Set {
-                node,
-                name,
-                value,
-                timeout,
+                node, name, value, ..
             } => {
-                let timeout = std::time::Duration::try_from_secs_f64(timeout)
-                    .context("--timeout: seconds expected")?;
                 let parsed = turbine_core::params::file::parse_value_text(&name, &value)?;
                 let value = turbine_ros::node::to_ros_value(&parsed);
                 match tool.set_parameter(&node, &name, value, timeout).await? {

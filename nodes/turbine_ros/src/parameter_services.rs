@@ -199,46 +199,40 @@ impl ParameterTable {
     }
 }
 
-/// The service names and `rcl_interfaces/srv` types, as rcl names them under the node.
-pub const SERVICES: [(&str, &str); 6] = [
-    ("get_parameters", "GetParameters"),
-    ("get_parameter_types", "GetParameterTypes"),
-    ("set_parameters", "SetParameters"),
-    ("set_parameters_atomically", "SetParametersAtomically"),
-    ("list_parameters", "ListParameters"),
-    ("describe_parameters", "DescribeParameters"),
-];
-
 /// Creates the parameter services of `node` (`<node>/get_parameters`, …, the QoS ros2-client
 /// gives them) and answers them from `table` on a task of the current tokio runtime, for the
 /// life of the process.
 pub fn serve(node: &mut Node, table: ParameterTable) -> Result<(), NodeError> {
     let fqn = node.fully_qualified_name();
     let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 1 });
-    let mut names = SERVICES.iter();
-    let mut next = || names.next().copied().unwrap_or_default();
+    // Each service `<node>/<service>` of type `rcl_interfaces/srv/<type_name>`, as rcl names them.
     macro_rules! server {
-        () => {{
-            let (service, type_name) = next();
+        ($service:literal, $type_name:literal) => {{
+            let service = $service;
             let name = Name::new(&fqn, service)
                 .map_err(|e| NodeError::Dds(format!("service {fqn}/{service}: {e:?}")))?;
             node.create_server(
                 ServiceMapping::Enhanced,
                 &name,
-                &ServiceTypeName::new("rcl_interfaces", type_name),
+                &ServiceTypeName::new("rcl_interfaces", $type_name),
                 qos.clone(),
                 qos.clone(),
             )
             .map_err(|e| NodeError::Dds(format!("service {fqn}/{service}: {e:?}")))?
         }};
     }
-    // In the order of SERVICES.
-    let get: Server<GetParametersRequest, GetParametersResponse> = server!();
-    let types: Server<GetParameterTypesRequest, GetParameterTypesResponse> = server!();
-    let set: Server<SetParametersRequest, SetParametersResponse> = server!();
-    let atomic: Server<SetParametersRequest, SetParametersAtomicallyResponse> = server!();
-    let list: Server<ListParametersRequest, ListParametersResponse> = server!();
-    let describe: Server<DescribeParametersRequest, DescribeParametersResponse> = server!();
+    let get: Server<GetParametersRequest, GetParametersResponse> =
+        server!("get_parameters", "GetParameters");
+    let types: Server<GetParameterTypesRequest, GetParameterTypesResponse> =
+        server!("get_parameter_types", "GetParameterTypes");
+    let set: Server<SetParametersRequest, SetParametersResponse> =
+        server!("set_parameters", "SetParameters");
+    let atomic: Server<SetParametersRequest, SetParametersAtomicallyResponse> =
+        server!("set_parameters_atomically", "SetParametersAtomically");
+    let list: Server<ListParametersRequest, ListParametersResponse> =
+        server!("list_parameters", "ListParameters");
+    let describe: Server<DescribeParametersRequest, DescribeParametersResponse> =
+        server!("describe_parameters", "DescribeParameters");
     tokio::spawn(async move {
         let mut get_rq = std::pin::pin!(get.receive_request_stream());
         let mut types_rq = std::pin::pin!(types.receive_request_stream());
