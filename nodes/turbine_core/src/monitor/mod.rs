@@ -270,6 +270,14 @@ impl TorqueMonitor {
     /// One observation: updates the estimate and the detector unless it is held (see the
     /// module docs), then the level; records an [`Alarm`] on an upward transition.
     pub fn observe(&mut self, o: &Observation) -> Estimate {
+        self.update(o);
+        self.estimate()
+    }
+
+    /// As [`TorqueMonitor::observe`], without forming the estimate: whether the observation
+    /// was used.
+    #[inline(always)]
+    pub fn update(&mut self, o: &Observation) -> bool {
         let reference = o.reference_power() * self.inv_rated_power;
         let measured = o.measured_power * self.inv_rated_power;
         self.last_used = o.producing && self.estimator.update(o.dt, reference, measured);
@@ -297,7 +305,7 @@ impl TorqueMonitor {
             }
             self.level = level;
         }
-        self.estimate()
+        self.last_used
     }
 
     /// The current estimate (`used` tells whether the last observation was used).

@@ -7,7 +7,7 @@ use thiserror::Error;
 use crate::accounting::{EnergyLedger, LedgerError};
 use crate::model::regime::Regime;
 use crate::model::turbine::{ModelError, Turbine};
-use crate::monitor::Alarm;
+use crate::monitor::{Alarm, Estimate};
 use crate::study::graph::SampleSummary;
 use crate::study::{DynamicStats, GammaRun, Method, Study, StudyError, run_gamma};
 use crate::wind::Series;
@@ -261,10 +261,16 @@ pub struct MonitorBooks {
 impl MonitorBooks {
     /// Books one sample: the plant's truth and the monitor's summary of the same sample.
     pub fn record(&mut self, truth: &SampleTruth, summary: &SampleSummary) {
-        let e = summary.estimate;
+        self.book(truth, &summary.estimate, summary.updates, &summary.alarms);
+    }
+
+    /// As [`MonitorBooks::record`], from the parts of the summary: the estimate after the
+    /// sample, the measurements that updated it, the alarms raised during it.
+    #[inline]
+    pub fn book(&mut self, truth: &SampleTruth, e: &Estimate, updates: u32, alarms: &[Alarm]) {
         self.result.gamma_hat = e.gamma_hat;
         self.result.gamma_std = e.gamma_std;
-        self.result.alarms.extend(summary.alarms.iter().copied());
+        self.result.alarms.extend_from_slice(alarms);
         if truth.valid {
             self.result.series.push(MonitorPoint {
                 time: truth.end_time,
@@ -273,7 +279,7 @@ impl MonitorBooks {
                 torque_factor: truth.torque_factor,
             });
         }
-        if truth.valid && summary.updates > 0 && truth.torque_factor > 0.0 {
+        if truth.valid && updates > 0 && truth.torque_factor > 0.0 {
             let d = e.gamma_hat - truth.torque_factor;
             self.squared_error += d * d;
             self.counted += 1;

@@ -160,7 +160,44 @@ impl Lane {
     /// One wind sample, start to energy; `winds`: the rotor's winds of its control periods
     /// when already synthesised (turbulence).
     fn sample(&mut self, w: &WindInput, winds: Option<&[f64]>) -> Result<(), StudyError> {
-        let method = self.method;
+        let energy = match self.method {
+            Method::SteadyState => self.steady_sample(w)?,
+            Method::Dynamic => self.dynamic_sample(w, winds)?,
+        };
+        self.books
+            .record(&sample_record(&energy, self.gamma))
+            .map_err(|e| StudyError::Graph(e.to_string()))?;
+        if let Some(m) = self.monitor.as_mut() {
+            let (estimate, updates, alarms) = m.close_sample();
+            self.sample_gamma_hat = estimate.gamma_hat;
+            self.monitor_books
+                .book(&energy_summary(&energy), &estimate, updates, alarms);
+        }
+        Ok(())
+    }
+
+    /// Steady-state: the plant's state, the controller's answer (with the estimate after the
+    /// previous sample) and the settled state the monitor takes, in one call of the plant.
+    fn steady_sample(&mut self, w: &WindInput) -> Result<EnergyOut, StudyError> {
+        let controller = &self.controller;
+        let gamma_hat = self.sample_gamma_hat;
+        let (settled, energy) = self
+            .plant
+            .steady_sample(w, |m| controller.answer_measurement(m, gamma_hat))
+            .map_err(graph_error)?;
+        if let (Some(s), Some(m)) = (settled, self.monitor.as_mut()) {
+            m.settled(&s);
+        }
+        Ok(energy)
+    }
+
+    /// Dynamic: the plant's states and the controller's commands until the sample's time is
+    /// up, the monitor taking each state before the controller answers it.
+    fn dynamic_sample(
+        &mut self,
+        w: &WindInput,
+        winds: Option<&[f64]>,
+    ) -> Result<EnergyOut, StudyError> {
         let mut step = match winds {
             Some(v) => self.plant.start_with_winds(w, v),
             None => self.plant.start(w),
@@ -182,9 +219,9 @@ impl Lane {
                     )));
                 }
                 PlantStep::State(s) => {
-                    let gamma_hat = match (method, self.monitor.as_mut()) {
-                        (Method::Dynamic, Some(m)) => m.state(&s).map_err(graph_error)?.gamma_hat,
-                        _ => self.sample_gamma_hat,
+                    let gamma_hat = match self.monitor.as_mut() {
+                        Some(m) => m.state(&s).map_err(graph_error)?.gamma_hat,
+                        None => self.sample_gamma_hat,
                     };
                     let (cmd, scale) = self.controller.answer(&s, gamma_hat);
                     if let Some(m) = self.monitor.as_mut() {
@@ -197,16 +234,7 @@ impl Lane {
                 }
             }
         };
-        self.books
-            .record(&sample_record(&energy, self.gamma))
-            .map_err(|e| StudyError::Graph(e.to_string()))?;
-        if let Some(m) = self.monitor.as_mut() {
-            let summary = m.sample_done(energy.sequence);
-            self.sample_gamma_hat = summary.estimate.gamma_hat;
-            self.monitor_books
-                .record(&energy_summary(&energy), &summary);
-        }
-        Ok(())
+        Ok(energy)
     }
 
     /// As [`Lane::sample`], keeping the first error and doing nothing after it.
@@ -253,10 +281,33 @@ fn run_lanes(
     let turbulent = method == Method::Dynamic
         && ext.turbulence_intensity > 0.0
         && series.samples.iter().any(|s| s.value.is_some());
-    if !turbulent {
+    if !turbulent && method == Method::Dynamic {
         parallel_mut(lanes, |lane| {
             for i in 0..series.len() {
                 lane.sample_or_stop(&wind_input(series, i, ext), None);
+            }
+        });
+        return Ok(());
+    }
+    if !turbulent {
+        // Steady-state: a thread's lanes take each sample in turn, so that the core overlaps
+        // their independent chains (each lane's estimate depends on its previous sample).
+        std::thread::scope(|scope| {
+            let mut chunks = lanes.chunks_mut(per_thread).peekable();
+            while let Some(chunk) = chunks.next() {
+                let mut job = move || {
+                    for i in 0..series.len() {
+                        let w = wind_input(series, i, ext);
+                        for lane in chunk.iter_mut() {
+                            lane.sample_or_stop(&w, None);
+                        }
+                    }
+                };
+                if chunks.peek().is_none() {
+                    job();
+                } else {
+                    scope.spawn(job);
+                }
             }
         });
         return Ok(());
@@ -493,4 +544,133 @@ pub fn ideal_reference(
         turbulence_seed: ext.turbulence_seed,
     };
     Ok(run_extended(turbine, series, 1.0, method, &ideal)?.run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::books::MonitorBooks;
+    use crate::wind::ReadOptions;
+
+    /// Every kind of fault the steady-state method models (ambient temperature constant, so
+    /// that no data file is needed).
+    const FAULTS: &str = "\
+seed: 3
+torque:
+  - at: 2014-01-04T00:00:00Z
+    scale: 0.9
+  - at: 2014-01-08T00:00:00Z
+    offset_nm: -15000
+    ramp_s: 1200
+  - temperature_coefficient_per_k: -0.001
+    reference_c: 20
+    ambient_c: 12
+    rise_at_rated_k: 60
+    time_constant_s: 3600
+sensors:
+  generator_speed: {gain: 1.01, bias: 0.05, noise_std: 0.1, dropouts: [{at: 2014-01-06T00:00:00Z, duration_s: 7200}]}
+  wind_speed: {gain: 0.98, noise_std: 0.2, stuck_from: 2014-01-12T00:00:00Z}
+  electrical_power: {gain: 1.0, noise_std_pct: 1.0}
+";
+
+    fn fortnight() -> Series {
+        let mut s = Series::parse(
+            crate::data::DEFAULT_WIND,
+            crate::data::DEFAULT_WIND_NAME,
+            &ReadOptions::wind(),
+        )
+        .unwrap();
+        s.samples.truncate(14 * 144);
+        // Gaps, as the replay gives them.
+        for i in [100, 101, 102, 700] {
+            s.samples[i].value = None;
+        }
+        s
+    }
+
+    /// The steady-state node protocol in lockstep, as the plant, controller and monitor nodes
+    /// and the accountant run it: start, answer, command, the settled state to the monitor.
+    fn by_messages(
+        turbine: &Turbine,
+        series: &Series,
+        gamma: f64,
+        ext: &Extensions,
+    ) -> ExtendedRun {
+        let method = Method::SteadyState;
+        let mut plant = PlantCore::new(turbine, gamma, method, &ext.scenario).unwrap();
+        let controller = ControllerCore::new(turbine, ext.compensate);
+        let params = ext.monitor.clone().unwrap();
+        let mut monitor = MonitorCore::new(turbine, method, &params, ext.compensate).unwrap();
+        let mut books = TurbineBooks::new("messages", method);
+        let mut monitor_books = MonitorBooks::default();
+        let mut gamma_hat = 1.0;
+        for i in 0..series.len() {
+            let w = wind_input(series, i, ext);
+            let energy = match plant.start(&w).unwrap() {
+                PlantStep::State(s) => {
+                    assert!(monitor.ready(&s));
+                    monitor.state(&s).unwrap();
+                    let (cmd, scale) = controller.answer(&s, gamma_hat);
+                    monitor.command(s.key, cmd.torque_ref);
+                    match plant.command(s.key, &cmd, scale).unwrap() {
+                        PlantStep::Energy(Some(settled), e) => {
+                            monitor.state(&settled).unwrap();
+                            e
+                        }
+                        other => panic!("sample {i}: {other:?}"),
+                    }
+                }
+                PlantStep::Energy(None, e) => e,
+                other => panic!("sample {i}: {other:?}"),
+            };
+            books.record(&sample_record(&energy, gamma)).unwrap();
+            let summary = monitor.sample_done(energy.sequence);
+            gamma_hat = summary.estimate.gamma_hat;
+            monitor_books.record(&energy_summary(&energy), &summary);
+        }
+        ExtendedRun {
+            run: books.run(turbine, series.len() as u64).unwrap(),
+            monitor: Some(monitor_books.into_result()),
+        }
+    }
+
+    #[test]
+    fn the_steady_state_lane_equals_the_node_protocol_to_the_last_bit() {
+        let turbine = Turbine::paper();
+        let series = fortnight();
+        assert!(series.samples.iter().any(|s| s.value.is_none()));
+        let faults = FaultScenario::parse(FAULTS, "faults.yaml").unwrap();
+        for (scenario, compensate) in [
+            (FaultScenario::default(), false),
+            (faults.clone(), false),
+            (faults, true),
+        ] {
+            let ext = Extensions {
+                scenario,
+                monitor: Some(MonitorParams::default()),
+                compensate,
+                ..Extensions::default()
+            };
+            for gamma in [1.0, 0.8] {
+                let lane =
+                    run_extended(&turbine, &series, gamma, Method::SteadyState, &ext).unwrap();
+                let messages = by_messages(&turbine, &series, gamma, &ext);
+                assert_eq!(lane, messages, "γ {gamma}, compensate {compensate}");
+                let m = lane.monitor.unwrap();
+                assert!(!m.series.is_empty() && m.gamma_hat != 1.0);
+            }
+        }
+    }
+
+    #[test]
+    fn a_dynamic_plant_refuses_a_whole_sample_in_one_call() {
+        let turbine = Turbine::paper();
+        let mut plant =
+            PlantCore::new(&turbine, 0.9, Method::Dynamic, &FaultScenario::default()).unwrap();
+        let w = wind_input(&fortnight(), 0, &Extensions::default());
+        let e = plant
+            .steady_sample(&w, |_| unreachable!("no command is asked for"))
+            .unwrap_err();
+        assert_eq!(e, GraphError::NotSteadyState("a whole sample in one call"));
+    }
 }

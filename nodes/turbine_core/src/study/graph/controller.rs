@@ -29,10 +29,19 @@ impl ControllerCore {
 
     /// The command for a state, with the estimate γ̂ to compensate for; and the factor applied.
     pub fn answer(&self, state: &StateOut, gamma_hat: f64) -> (TorqueCommand, f64) {
-        let cmd = self.controller.command(&Measurement {
-            wind_speed: state.measured_wind_speed,
-            generator_speed: state.generator_speed,
-        });
+        self.answer_measurement(
+            &Measurement {
+                wind_speed: state.measured_wind_speed,
+                generator_speed: state.generator_speed,
+            },
+            gamma_hat,
+        )
+    }
+
+    /// As [`ControllerCore::answer`], for what the sensors read.
+    #[inline]
+    pub fn answer_measurement(&self, m: &Measurement, gamma_hat: f64) -> (TorqueCommand, f64) {
+        let cmd = self.controller.command(m);
         match &self.compensation {
             Some(c) => c.apply(cmd, gamma_hat),
             None => (cmd, 1.0),

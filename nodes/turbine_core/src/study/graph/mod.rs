@@ -84,6 +84,20 @@ pub struct StateOut {
     pub measured_power: f64,
 }
 
+/// What the monitor takes of a settled steady-state sample (the fields of its `(n, 1)` state
+/// that [`MonitorCore::state`] reads): [`PlantCore::steady_sample`] gives it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SettledSample {
+    /// Simulated time at the end of the sample [Unix s].
+    pub time: f64,
+    /// ω_M as the speed sensor measures it [rad/s].
+    pub generator_speed: f64,
+    /// The reference of the settled law [N m].
+    pub torque_setpoint: f64,
+    /// The power meter's reading [W].
+    pub measured_power: f64,
+}
+
 /// What the plant books for one wind sample (a `SampleEnergy`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnergyOut {
@@ -135,6 +149,9 @@ pub enum GraphError {
         /// The key of the state waiting for a command.
         expected: StateKey,
     },
+    /// A call that only the steady-state method's protocol has.
+    #[error("{0} is the steady-state method's; this plant runs the dynamic one")]
+    NotSteadyState(&'static str),
     /// The model rejected an equilibrium.
     #[error(transparent)]
     Model(#[from] ModelError),

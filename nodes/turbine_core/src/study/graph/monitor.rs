@@ -4,7 +4,7 @@ use crate::control::Compensation;
 use crate::model::turbine::Turbine;
 use crate::monitor::{Alarm, AlarmLevel, Estimate, MonitorParams, Observation, TorqueMonitor};
 use crate::study::Method;
-use crate::study::graph::{GraphError, StateKey, StateOut};
+use crate::study::graph::{GraphError, SettledSample, StateKey, StateOut};
 
 /// The monitor's summary of one wind sample (a `MonitorSample`).
 #[derive(Clone, Debug, PartialEq)]
@@ -101,40 +101,83 @@ impl MonitorCore {
                 Some(m)
             }
         };
-        let estimate = match torque_ref {
-            Some(m_ref) => {
-                // Time since the last measurement: the random walk of γ spreads over it (also
-                // over gaps and fast-forwarded spans).
-                let dt = self.last_time.map_or(0.0, |t| (state.time - t).max(0.0));
-                self.last_time = Some(state.time);
-                let e = self.monitor.observe(&Observation {
-                    time: state.time,
-                    dt,
-                    generator_speed: state.generator_speed,
-                    torque_ref: m_ref,
-                    measured_power: state.measured_power,
-                    producing: m_ref != 0.0,
-                });
-                self.updates += u32::from(e.used);
-                e
-            }
+        Ok(match torque_ref {
+            Some(m_ref) => self.observe(
+                state.time,
+                state.generator_speed,
+                m_ref,
+                state.measured_power,
+            ),
             None => self.monitor.estimate(),
-        };
-        Ok(estimate)
+        })
+    }
+
+    /// Takes a settled steady-state sample (as [`MonitorCore::state`] takes its `(n, 1)`
+    /// state): the in-process study's path. The settled state carries the reference it was
+    /// settled under, so no command needs pairing.
+    #[inline]
+    pub fn settled(&mut self, s: &SettledSample) {
+        let dt = self.last_time.map_or(0.0, |t| (s.time - t).max(0.0));
+        self.last_time = Some(s.time);
+        let used = self.monitor.update(&Observation {
+            time: s.time,
+            dt,
+            generator_speed: s.generator_speed,
+            torque_ref: s.torque_setpoint,
+            measured_power: s.measured_power,
+            producing: s.torque_setpoint != 0.0,
+        });
+        self.updates += u32::from(used);
+    }
+
+    /// One measurement of a commanded period: the estimate after it.
+    #[inline(always)]
+    fn observe(
+        &mut self,
+        time: f64,
+        generator_speed: f64,
+        torque_ref: f64,
+        measured_power: f64,
+    ) -> Estimate {
+        // Time since the last measurement: the random walk of γ spreads over it (also over gaps
+        // and fast-forwarded spans).
+        let dt = self.last_time.map_or(0.0, |t| (time - t).max(0.0));
+        self.last_time = Some(time);
+        let e = self.monitor.observe(&Observation {
+            time,
+            dt,
+            generator_speed,
+            torque_ref,
+            measured_power,
+            producing: torque_ref != 0.0,
+        });
+        self.updates += u32::from(e.used);
+        e
     }
 
     /// Sample `sequence` is complete: every state of it has been taken.
     pub fn sample_done(&mut self, sequence: u64) -> SampleSummary {
-        let alarms = self.monitor.alarms()[self.alarms_before..].to_vec();
-        self.alarms_before = self.monitor.alarms().len();
-        let s = SampleSummary {
+        let (estimate, updates, alarms) = self.close_sample();
+        SampleSummary {
             sequence,
-            estimate: self.monitor.estimate(),
-            updates: self.updates,
-            alarms,
-        };
-        self.updates = 0;
-        s
+            estimate,
+            updates,
+            alarms: alarms.to_vec(),
+        }
+    }
+
+    /// As [`MonitorCore::sample_done`], without copying the sample's alarms into a summary:
+    /// the estimate after the sample, the measurements that updated it, the alarms raised.
+    #[inline]
+    pub fn close_sample(&mut self) -> (Estimate, u32, &[Alarm]) {
+        let from = self.alarms_before;
+        self.alarms_before = self.monitor.alarms().len();
+        let updates = std::mem::take(&mut self.updates);
+        (
+            self.monitor.estimate(),
+            updates,
+            &self.monitor.alarms()[from..],
+        )
     }
 
     /// The current estimate.

@@ -4,9 +4,11 @@
 use crate::faults::{FaultScenario, TurbineFaults};
 use crate::model::plant::{GammaPlant, PlantState};
 use crate::model::regime::Regime;
-use crate::model::signals::{PitchMode, TorqueCommand};
+use crate::model::signals::{Measurement, PitchMode, TorqueCommand};
 use crate::model::turbine::{ModelError, OperatingPoint, Turbine};
-use crate::study::graph::{EnergyOut, GraphError, PlantStep, StateKey, StateOut, WindInput};
+use crate::study::graph::{
+    EnergyOut, GraphError, PlantStep, SettledSample, StateKey, StateOut, WindInput,
+};
 use crate::study::{LoopSettings, Method, SampleRun};
 use crate::wind::turbulence::KaimalTurbulence;
 
@@ -141,16 +143,22 @@ impl PlantCore {
         self.start_inner(w, Some(winds))
     }
 
-    fn start_inner(
-        &mut self,
-        w: &WindInput,
-        winds: Option<&[f64]>,
-    ) -> Result<PlantStep, GraphError> {
+    /// The scenario's fault models, at the first sample.
+    #[inline]
+    fn instantiate_faults(&mut self, w: &WindInput) {
         if self.faults.is_none() {
             // The series starts `sequence` steps before this sample (a regular grid).
             let start_s = w.time - w.sequence as f64 * w.duration;
             self.faults = Some(self.scenario.instantiate(self.rated_torque, start_s));
         }
+    }
+
+    fn start_inner(
+        &mut self,
+        w: &WindInput,
+        winds: Option<&[f64]>,
+    ) -> Result<PlantStep, GraphError> {
+        self.instantiate_faults(w);
         if !w.valid {
             if self.method == Method::Dynamic {
                 self.carried = None;
@@ -165,28 +173,28 @@ impl PlantCore {
             }
             return Ok(PlantStep::Energy(None, e));
         }
-        let (state, commanded) = match self.method {
-            Method::SteadyState => (self.provisional_state(w), false),
-            Method::Dynamic => {
-                match winds {
-                    Some(given) if w.turbulence_intensity > 0.0 => {
-                        self.winds.clear();
-                        self.winds.extend_from_slice(given);
-                    }
-                    _ => self.prepare_winds(w)?,
-                }
-                if w.turbulence_intensity > 0.0 {
-                    // Nothing settles in turbulence.
-                    self.settings.fast_forward = false;
-                }
-                match self.carried {
-                    Some(s) => (s, true),
-                    None => (
-                        self.plant.initial_state(w.true_speed, self.op.lambda_star),
-                        false,
-                    ),
-                }
+        if self.method == Method::SteadyState {
+            let (out, active) = self.steady_start(w);
+            self.active.push_back(active);
+            return Ok(PlantStep::State(out));
+        }
+        match winds {
+            Some(given) if w.turbulence_intensity > 0.0 => {
+                self.winds.clear();
+                self.winds.extend_from_slice(given);
             }
+            _ => self.prepare_winds(w)?,
+        }
+        if w.turbulence_intensity > 0.0 {
+            // Nothing settles in turbulence.
+            self.settings.fast_forward = false;
+        }
+        let (state, commanded) = match self.carried {
+            Some(s) => (s, true),
+            None => (
+                self.plant.initial_state(w.true_speed, self.op.lambda_star),
+                false,
+            ),
         };
         let period = self.last_key.unwrap_or((w.sequence, 0));
         let key = (w.sequence, 0);
@@ -195,15 +203,9 @@ impl PlantCore {
         } else {
             (0.0, 0.0, PitchMode::Optimal)
         };
-        // The steady-state method's starting state is a function of the sample alone (its
-        // readings take no noise): samples arrive ahead of their commands, and each noise stream
-        // must be drawn in one order however far ahead they arrive.
-        let noisy = self.method == Method::Dynamic;
-        let out = self.state_out(key, w.time, commanded, period, &state, torque, w, noisy);
-        if self.method == Method::Dynamic {
-            self.carried = Some(state);
-            self.last_key = Some(key);
-        }
+        let out = self.state_out(key, w.time, commanded, period, &state, torque, w, true);
+        self.carried = Some(state);
+        self.last_key = Some(key);
         self.active.push_back(Active {
             wind: *w,
             run: SampleRun::new(w.true_speed, w.duration, self.settings),
@@ -214,6 +216,70 @@ impl PlantCore {
             torque_periods: 0,
         });
         Ok(PlantStep::State(out))
+    }
+
+    /// Steady-state: the state a valid sample starts from, and the sample waiting for its
+    /// command.
+    fn steady_start(&mut self, w: &WindInput) -> (StateOut, Active) {
+        let state = self.provisional_state(w);
+        let key = (w.sequence, 0);
+        let idle = (0.0, 0.0, PitchMode::Optimal);
+        let out = self.state_out(key, w.time, false, key, &state, idle, w, false);
+        let active = Active {
+            wind: *w,
+            run: SampleRun::new(w.true_speed, w.duration, self.settings),
+            step: 0,
+            regime: None,
+            start: state,
+            torque_factor_sum: 0.0,
+            torque_periods: 0,
+        };
+        (out, active)
+    }
+
+    /// Steady-state, all of one sample in one call — what [`PlantCore::start`] and
+    /// [`PlantCore::command`] compute for it, with `answer` giving the command (and the
+    /// compensation's scale) for what the sensors read of the starting state: the settled
+    /// state's readings (none for a missing sample) and the sample's energy. The in-process
+    /// study's path: no messages are built, and no queue lets samples arrive ahead of their
+    /// commands; the numbers are the same to the last bit (tested).
+    #[inline]
+    pub fn steady_sample(
+        &mut self,
+        w: &WindInput,
+        answer: impl FnOnce(&Measurement) -> (TorqueCommand, f64),
+    ) -> Result<(Option<SettledSample>, EnergyOut), GraphError> {
+        if self.method != Method::SteadyState {
+            return Err(GraphError::NotSteadyState("a whole sample in one call"));
+        }
+        if let Some((sequence, step)) = self.awaiting() {
+            return Err(GraphError::WrongCommand {
+                got: (w.sequence, 0),
+                expected: (sequence, step),
+            });
+        }
+        self.instantiate_faults(w);
+        if !w.valid {
+            return Ok((None, self.missing(w)));
+        }
+        let start = self.provisional_state(w);
+        // The starting state is a function of the sample alone (its readings take no noise):
+        // the node's samples arrive ahead of their commands, and each noise stream must be
+        // drawn in one order however far ahead they arrive.
+        let r = self.readings(&start, 0.0, w, w.time, false);
+        let (sent, scale) = answer(&Measurement {
+            wind_speed: r.wind,
+            generator_speed: r.speed,
+        });
+        let settled = self.settle_core(w, start, &sent, scale);
+        let energy = steady_energy(w, sent.regime, &settled);
+        let sample = SettledSample {
+            time: w.time + w.duration,
+            generator_speed: settled.readings.speed,
+            torque_setpoint: settled.m_ref,
+            measured_power: settled.readings.power_meas,
+        };
+        Ok((Some(sample), energy))
     }
 
     /// The command sent for the state [`PlantCore::awaiting`] names.
@@ -341,38 +407,53 @@ impl PlantCore {
         w: &WindInput,
         noisy: bool,
     ) -> StateOut {
-        let power = -s.generator_speed * m_m;
-        // The controller's anemometer reads the sample's 10-min mean (the regime is classified
-        // on it, as in the paper); turbulence acts on the rotor.
-        let (speed, wind_meas, power_meas) = if noisy {
-            (
-                self.faults().generator_speed.read(s.generator_speed, time),
-                self.faults().wind_speed.read(w.true_speed, time),
-                self.faults().power_meter.read(power),
-            )
-        } else {
-            (
-                self.faults()
-                    .generator_speed
-                    .expected(s.generator_speed, time),
-                self.faults().wind_speed.expected(w.true_speed, time),
-                self.faults().power_meter.expected(power),
-            )
-        };
+        let r = self.readings(s, m_m, w, time, noisy);
         StateOut {
             key,
             time,
             commanded,
             period,
-            generator_speed: speed,
+            generator_speed: r.speed,
             true_generator_speed: s.generator_speed,
-            measured_wind_speed: wind_meas,
+            measured_wind_speed: r.wind,
             rotor_wind_speed: w.true_speed,
             machine_torque: m_m,
             torque_setpoint: m_ref,
             pitch_mode: pitch,
-            power,
-            measured_power: power_meas,
+            power: r.power,
+            measured_power: r.power_meas,
+        }
+    }
+
+    /// What the sensors and the power meter read of state `s` with machine torque `m_m` at
+    /// `time` (`noisy`: with their noise, drawn now).
+    #[inline(always)]
+    fn readings(
+        &mut self,
+        s: &PlantState,
+        m_m: f64,
+        w: &WindInput,
+        time: f64,
+        noisy: bool,
+    ) -> Readings {
+        let power = -s.generator_speed * m_m;
+        let faults = self.faults();
+        // The controller's anemometer reads the sample's 10-min mean (the regime is classified
+        // on it, as in the paper); turbulence acts on the rotor.
+        if noisy {
+            Readings {
+                speed: faults.generator_speed.read(s.generator_speed, time),
+                wind: faults.wind_speed.read(w.true_speed, time),
+                power,
+                power_meas: faults.power_meter.read(power),
+            }
+        } else {
+            Readings {
+                speed: faults.generator_speed.expected(s.generator_speed, time),
+                wind: faults.wind_speed.expected(w.true_speed, time),
+                power,
+                power_meas: faults.power_meter.expected(power),
+            }
         }
     }
 
@@ -453,52 +534,87 @@ impl PlantCore {
 
     /// Steady-state: the settled state of the commanded law, its energy.
     fn settle(&mut self, sent: &TorqueCommand, scale: f64) -> Result<PlantStep, GraphError> {
-        let Some(mut a) = self.active.pop_front() else {
+        let Some(a) = self.active.pop_front() else {
             return Err(GraphError::NoSample(0, 0));
         };
+        let (settled, energy) = self.settle_active(a, sent, scale);
+        Ok(PlantStep::Energy(Some(settled), energy))
+    }
+
+    /// The settled state of sample `a` under the command `sent`, and its energy.
+    fn settle_active(
+        &mut self,
+        a: Active,
+        sent: &TorqueCommand,
+        scale: f64,
+    ) -> (StateOut, EnergyOut) {
         let w = a.wind;
+        let settled = self.settle_core(&w, a.start, sent, scale);
+        let r = settled.readings;
+        let out = StateOut {
+            key: (w.sequence, 1),
+            time: w.time + w.duration,
+            commanded: true,
+            period: (w.sequence, 0),
+            generator_speed: r.speed,
+            true_generator_speed: settled.state.generator_speed,
+            measured_wind_speed: r.wind,
+            rotor_wind_speed: w.true_speed,
+            machine_torque: settled.m_m,
+            torque_setpoint: settled.m_ref,
+            pitch_mode: sent.pitch,
+            power: r.power,
+            measured_power: r.power_meas,
+        };
+        (out, steady_energy(&w, sent.regime, &settled))
+    }
+
+    /// Steady-state: the settled state of the commanded law from the sample's starting state,
+    /// its torques and readings (with their noise, drawn now); advances the thermal model.
+    #[inline(always)]
+    fn settle_core(
+        &mut self,
+        w: &WindInput,
+        start: PlantState,
+        sent: &TorqueCommand,
+        scale: f64,
+    ) -> Settled {
         let gamma = self.plant.gamma();
         let (state, m_ref) = if self.plain && scale == 1.0 {
             // The paper's closed form: the controller answered the equilibrium of (10).
-            (a.start, sent.torque_ref)
+            (start, sent.torque_ref)
         } else {
-            self.equilibrium(&a, sent, scale)
+            self.equilibrium(w, start, sent, scale)
         };
         let m_m = self.faults().torque.machine_torque(gamma, m_ref, w.time);
-        let energy = -state.generator_speed * m_m * w.duration;
+        let energy_j = -state.generator_speed * m_m * w.duration;
         self.faults().torque.advance(m_m, w.duration);
-        a.run = SampleRun::finished_at(w.true_speed, w.duration, energy, self.settings);
-        a.regime = Some(sent.regime);
-        if m_ref != 0.0 {
-            a.torque_factor_sum = m_m / m_ref;
-            a.torque_periods = 1;
+        let readings = self.readings(&state, m_m, w, w.time + w.duration, true);
+        Settled {
+            state,
+            m_m,
+            m_ref,
+            energy_j,
+            readings,
         }
-        let out = self.state_out(
-            (w.sequence, 1),
-            w.time + w.duration,
-            true,
-            (w.sequence, 0),
-            &state,
-            (m_m, m_ref, sent.pitch),
-            &w,
-            true,
-        );
-        let mut e = Self::energy_of(&a);
-        e.control_steps = 0;
-        Ok(PlantStep::Energy(Some(out), e))
     }
 
     /// The settled state of the law the command describes: in regime II the MPPT law (7)
     /// scaled by the compensation and limited, on the plant's torque with its faults and the
     /// speed sensor's systematic error; in III the command's torque at rated speed.
-    fn equilibrium(&self, a: &Active, sent: &TorqueCommand, scale: f64) -> (PlantState, f64) {
+    fn equilibrium(
+        &self,
+        w: &WindInput,
+        start: PlantState,
+        sent: &TorqueCommand,
+        scale: f64,
+    ) -> (PlantState, f64) {
         let turbine = self.plant.turbine();
-        let w = a.wind;
         if sent.regime != Regime::II || sent.torque_ref == 0.0 {
-            return (a.start, sent.torque_ref);
+            return (start, sent.torque_ref);
         }
         let Some(faults) = self.faults.as_ref() else {
-            return (a.start, sent.torque_ref);
+            return (start, sent.torque_ref);
         };
         let limit = turbine.params().max_torque_pu * turbine.rated_generator_torque();
         let k = turbine.k_opt() * scale;
@@ -519,7 +635,7 @@ impl PlantCore {
         let speed = if net(lo) > 0.0 && net(hi) < 0.0 {
             crate::model::cp::bisect(net, lo, hi)
         } else {
-            a.start.generator_speed
+            start.generator_speed
         };
         (
             PlantState {
@@ -528,6 +644,46 @@ impl PlantCore {
             },
             law(speed),
         )
+    }
+}
+
+/// What the sensors and the power meter read of a state.
+#[derive(Clone, Copy, Debug)]
+struct Readings {
+    /// ω_M as the speed sensor reads it [rad/s].
+    speed: f64,
+    /// The anemometer's reading [m/s].
+    wind: f64,
+    /// −ω_M m_M, true [W].
+    power: f64,
+    /// The power meter's reading [W].
+    power_meas: f64,
+}
+
+/// A steady-state sample settled under its command.
+#[derive(Clone, Copy, Debug)]
+struct Settled {
+    state: PlantState,
+    m_m: f64,
+    m_ref: f64,
+    energy_j: f64,
+    readings: Readings,
+}
+
+/// The energy of a valid steady-state sample settled under a command of `regime`.
+#[inline(always)]
+fn steady_energy(w: &WindInput, regime: Regime, s: &Settled) -> EnergyOut {
+    EnergyOut {
+        sequence: w.sequence,
+        end_time: w.time + w.duration,
+        valid: true,
+        regime: Some(regime),
+        energy_j: s.energy_j,
+        duration: w.duration,
+        control_steps: 0,
+        fast_forwarded_s: 0.0,
+        settled: true,
+        torque_factor: if s.m_ref != 0.0 { s.m_m / s.m_ref } else { 0.0 },
     }
 }
 
