@@ -314,6 +314,7 @@ impl GammaPlant {
     /// The steady state a sample starts from when no earlier state is known (at the start of a
     /// series and after a gap): the regime's equilibrium, ω_M = g_r λ*_γ v / r in II,
     /// ω_M,nom in III and IV, the MPPT speed in I.
+    #[inline]
     pub fn initial_state(&self, wind: f64, lambda_star: f64) -> PlantState {
         use crate::model::regime::Regime;
         let t = &self.turbine;

@@ -348,6 +348,7 @@ impl Turbine {
     }
 
     /// The regime of a measured wind speed, half-open as in (16)–(19).
+    #[inline]
     pub fn regime(&self, wind_speed: f64) -> Regime {
         Regime::classify(
             wind_speed,

@@ -118,6 +118,7 @@ impl TurbineBooks {
     }
 
     /// Books one sample's record (the next in sequence, or an error).
+    #[inline]
     pub fn record(&mut self, r: &SampleRecord) -> Result<(), BooksError> {
         let ledger_err = |source| BooksError::Ledger {
             turbine: self.name.clone(),

@@ -2,12 +2,15 @@
 //! compensating controller, turbulence — run in-process through the node graph's own objects
 //! ([`crate::study::graph`]) in the order the node set runs them in lockstep.
 
+use std::ops::Range;
+
 use crate::faults::FaultScenario;
 use crate::model::turbine::Turbine;
 use crate::monitor::MonitorParams;
 use crate::study::books::{MonitorBooks, MonitorResult, SampleRecord, TurbineBooks};
 use crate::study::graph::{
-    ControllerCore, EnergyOut, GraphError, MonitorCore, PlantCore, PlantStep, WindInput,
+    ControllerCore, EnergyOut, GraphError, MonitorCore, PlantCore, PlantStep, SettledSample,
+    WindInput,
 };
 use crate::study::report::{MonitorReport, Report, ScenarioInfo, compensation_result};
 use crate::study::{GammaRun, Method, Study, StudyError};
@@ -94,15 +97,18 @@ pub fn run_extended(
     method: Method,
     ext: &Extensions,
 ) -> Result<ExtendedRun, StudyError> {
-    let mut lane = Lane::new(turbine, gamma, method, ext, series.len())?;
-    for i in 0..series.len() {
-        lane.sample(&wind_input(series, i, ext), None)?;
-    }
+    let mut lanes = [Lane::new(turbine, gamma, method, ext, series.len())?];
+    run_lanes(turbine, series, method, ext, &mut lanes)?;
+    let [lane] = lanes;
     lane.finish(turbine, series.len() as u64)
 }
 
 /// One turbine of a study: its plant, controller, monitor and books, fed one wind sample at a
 /// time in the node set's lockstep order.
+// Aligned so that no two lanes share a cache line: neighbours run on different threads, and
+// a lane's hot fields next to another's (its pending block's length, its books) cost the
+// steady-state study nearly half its time in false sharing (criterion: 9.2 → 4.9 ms).
+#[repr(align(128))]
 struct Lane {
     gamma: f64,
     method: Method,
@@ -115,6 +121,9 @@ struct Lane {
     sample_gamma_hat: f64,
     /// The first error (the lane stops there).
     failed: Option<StudyError>,
+    /// Steady-state without compensation: the plant's side of the block of samples under way,
+    /// waiting for the monitor's and the books' side (see [`Lane::steady_plant_pass`]).
+    pending: Vec<(Option<SettledSample>, EnergyOut)>,
 }
 
 fn graph_error(e: GraphError) -> StudyError {
@@ -154,6 +163,7 @@ impl Lane {
             monitor_books: MonitorBooks::with_capacity(samples),
             sample_gamma_hat: 1.0,
             failed: None,
+            pending: Vec::new(),
         })
     }
 
@@ -164,16 +174,71 @@ impl Lane {
             Method::SteadyState => self.steady_sample(w)?,
             Method::Dynamic => self.dynamic_sample(w, winds)?,
         };
+        self.book(&energy)
+    }
+
+    /// Books a sample's energy, and the monitor's estimate after it.
+    #[inline]
+    fn book(&mut self, energy: &EnergyOut) -> Result<(), StudyError> {
         self.books
-            .record(&sample_record(&energy, self.gamma))
+            .record(&sample_record(energy, self.gamma))
             .map_err(|e| StudyError::Graph(e.to_string()))?;
         if let Some(m) = self.monitor.as_mut() {
             let (estimate, updates, alarms) = m.close_sample();
             self.sample_gamma_hat = estimate.gamma_hat;
             self.monitor_books
-                .book(&energy_summary(&energy), &estimate, updates, alarms);
+                .book(&energy_summary(energy), &estimate, updates, alarms);
         }
         Ok(())
+    }
+
+    /// Steady-state, samples `range`, the plant's side: without compensation the controller
+    /// needs no estimate, so the plant runs through the block on its own and the monitor
+    /// follows ([`Lane::steady_book`]) — the monitor's update is a chain from one sample to the
+    /// next, and a thread's lanes then interleave their chains. With compensation, each
+    /// sample start to end.
+    fn steady_plant_pass(&mut self, series: &Series, ext: &Extensions, range: Range<usize>) {
+        self.pending.clear();
+        if self.failed.is_some() {
+            return;
+        }
+        if self.controller.compensates() {
+            for i in range {
+                self.sample_or_stop(&wind_input(series, i, ext), None);
+            }
+            return;
+        }
+        let controller = &self.controller;
+        for i in range {
+            let w = wind_input(series, i, ext);
+            match self
+                .plant
+                .steady_sample(&w, |m| controller.answer_measurement(m, 1.0))
+            {
+                Ok(done) => self.pending.push(done),
+                Err(e) => {
+                    self.failed = Some(graph_error(e));
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Steady-state: the monitor's and the books' side of the block's `j`-th sample.
+    #[inline]
+    fn steady_book(&mut self, j: usize) {
+        let Some(&(settled, energy)) = self.pending.get(j) else {
+            return;
+        };
+        if let (Some(s), Some(m)) = (settled, self.monitor.as_mut()) {
+            m.settled(&s);
+        }
+        if let Err(e) = self.book(&energy) {
+            // Earlier than any error of the plant's pass: that one came after the block's
+            // last pending sample.
+            self.failed = Some(e);
+            self.pending.truncate(j);
+        }
     }
 
     /// Steady-state: the plant's state, the controller's answer (with the estimate after the
@@ -261,6 +326,10 @@ impl Lane {
     }
 }
 
+/// Wind samples per block of the steady-state driver: a lane's pending block (≈ 15 kB) stays in
+/// the core's cache until the monitor's pass.
+const STEADY_BLOCK: usize = 128;
+
 /// Wind samples per block of the turbulent driver: the winds of a block are synthesised (by all
 /// cores) before the lanes run through it.
 const TURBULENCE_BLOCK: usize = 512;
@@ -290,16 +359,21 @@ fn run_lanes(
         return Ok(());
     }
     if !turbulent {
-        // Steady-state: a thread's lanes take each sample in turn, so that the core overlaps
-        // their independent chains (each lane's estimate depends on its previous sample).
+        // Steady-state: block by block, the plant's side of each lane, then the monitor's side
+        // of the thread's lanes sample by sample (their chains interleaved).
         std::thread::scope(|scope| {
             let mut chunks = lanes.chunks_mut(per_thread).peekable();
             while let Some(chunk) = chunks.next() {
                 let mut job = move || {
-                    for i in 0..series.len() {
-                        let w = wind_input(series, i, ext);
+                    for first in (0..series.len()).step_by(STEADY_BLOCK) {
+                        let range = first..(first + STEADY_BLOCK).min(series.len());
                         for lane in chunk.iter_mut() {
-                            lane.sample_or_stop(&w, None);
+                            lane.steady_plant_pass(series, ext, range.clone());
+                        }
+                        for j in 0..range.len() {
+                            for lane in chunk.iter_mut() {
+                                lane.steady_book(j);
+                            }
                         }
                     }
                 };

@@ -377,6 +377,7 @@ impl PlantCore {
 
     /// The steady-state method's starting state: the equilibrium of the plant's own torque
     /// deviation at the sample's start (time-dependent scale steps and ramps, no thermal state).
+    #[inline]
     fn provisional_state(&self, w: &WindInput) -> PlantState {
         let scale = self
             .faults
