@@ -263,6 +263,7 @@ impl Lane {
         w: &WindInput,
         winds: Option<&[f64]>,
     ) -> Result<EnergyOut, StudyError> {
+        let compensates = self.controller.compensates();
         let mut step = match winds {
             Some(v) => self.plant.start_with_winds(w, v),
             None => self.plant.start(w),
@@ -284,8 +285,13 @@ impl Lane {
                     )));
                 }
                 PlantStep::State(s) => {
+                    // Only the compensation needs the estimate at once.
                     let gamma_hat = match self.monitor.as_mut() {
-                        Some(m) => m.state(&s).map_err(graph_error)?.gamma_hat,
+                        Some(m) if compensates => m.state(&s).map_err(graph_error)?.gamma_hat,
+                        Some(m) => {
+                            m.take(&s).map_err(graph_error)?;
+                            self.sample_gamma_hat
+                        }
                         None => self.sample_gamma_hat,
                     };
                     let (cmd, scale) = self.controller.answer(&s, gamma_hat);

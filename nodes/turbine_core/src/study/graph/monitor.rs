@@ -82,6 +82,14 @@ impl MonitorCore {
 
     /// Takes a state (in the order published): the estimate after it.
     pub fn state(&mut self, state: &StateOut) -> Result<Estimate, GraphError> {
+        self.take(state)?;
+        Ok(self.monitor.estimate())
+    }
+
+    /// As [`MonitorCore::state`], without forming the estimate (the in-process study's path
+    /// when nothing needs it before the sample's end).
+    #[inline]
+    pub fn take(&mut self, state: &StateOut) -> Result<(), GraphError> {
         let torque_ref = match (self.method, state.commanded) {
             (_, false) => None,
             // Paced: the plant applies the latest command on its own clock; so does the pairing.
@@ -92,24 +100,29 @@ impl MonitorCore {
                 while self.sent.front().is_some_and(|(k, _)| *k != state.period) {
                     self.sent.pop_front();
                 }
-                let (_, m) = self.sent.pop_front().ok_or_else(|| {
-                    GraphError::Monitor(format!(
-                        "state {:?} ends the period of state {:?}, whose command never came",
-                        state.key, state.period
-                    ))
-                })?;
+                let Some((_, m)) = self.sent.pop_front() else {
+                    return Err(self.no_command(state));
+                };
                 Some(m)
             }
         };
-        Ok(match torque_ref {
-            Some(m_ref) => self.observe(
+        if let Some(m_ref) = torque_ref {
+            self.update(
                 state.time,
                 state.generator_speed,
                 m_ref,
                 state.measured_power,
-            ),
-            None => self.monitor.estimate(),
-        })
+            );
+        }
+        Ok(())
+    }
+
+    #[cold]
+    fn no_command(&self, state: &StateOut) -> GraphError {
+        GraphError::Monitor(format!(
+            "state {:?} ends the period of state {:?}, whose command never came",
+            state.key, state.period
+        ))
     }
 
     /// Takes a settled steady-state sample (as [`MonitorCore::state`] takes its `(n, 1)`
@@ -117,33 +130,22 @@ impl MonitorCore {
     /// settled under, so no command needs pairing.
     #[inline]
     pub fn settled(&mut self, s: &SettledSample) {
-        let dt = self.last_time.map_or(0.0, |t| (s.time - t).max(0.0));
-        self.last_time = Some(s.time);
-        let used = self.monitor.update(&Observation {
-            time: s.time,
-            dt,
-            generator_speed: s.generator_speed,
-            torque_ref: s.torque_setpoint,
-            measured_power: s.measured_power,
-            producing: s.torque_setpoint != 0.0,
-        });
-        self.updates += u32::from(used);
+        self.update(
+            s.time,
+            s.generator_speed,
+            s.torque_setpoint,
+            s.measured_power,
+        );
     }
 
-    /// One measurement of a commanded period: the estimate after it.
+    /// One measurement of a commanded period.
     #[inline(always)]
-    fn observe(
-        &mut self,
-        time: f64,
-        generator_speed: f64,
-        torque_ref: f64,
-        measured_power: f64,
-    ) -> Estimate {
+    fn update(&mut self, time: f64, generator_speed: f64, torque_ref: f64, measured_power: f64) {
         // Time since the last measurement: the random walk of γ spreads over it (also over gaps
         // and fast-forwarded spans).
         let dt = self.last_time.map_or(0.0, |t| (time - t).max(0.0));
         self.last_time = Some(time);
-        let e = self.monitor.observe(&Observation {
+        let used = self.monitor.update(&Observation {
             time,
             dt,
             generator_speed,
@@ -151,8 +153,7 @@ impl MonitorCore {
             measured_power,
             producing: torque_ref != 0.0,
         });
-        self.updates += u32::from(e.used);
-        e
+        self.updates += u32::from(used);
     }
 
     /// Sample `sequence` is complete: every state of it has been taken.
