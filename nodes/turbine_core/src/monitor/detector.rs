@@ -19,12 +19,13 @@ pub const SIEGMUND_OFFSET: f64 = 1.166;
 /// Under γ0 the error's scale is `σ_rel |x|`; the `max` keeps the scale from collapsing when the
 /// reading is 0 (a dead generator then gives `z = −1/σ_rel`, not ∞), bounds `|z|` by `2/σ_rel`
 /// for any reading, and only makes the positive tail a little narrower under γ0 (conservative).
-/// Both terms are divided by the scale first, so that no difference of large numbers overflows.
-/// `x` must be non-zero (the monitor's gate).
+/// Both terms are scaled first (by `1 / (σ_rel max(|y|, |x|))`, one division: the monitor runs
+/// at every control period), so that no difference of large numbers overflows: each scaled term
+/// is at most `1/σ_rel`. `x` must be non-zero (the monitor's gate).
 #[inline]
 pub fn normalised_residual(reference: f64, measured: f64, meter_accuracy: f64) -> f64 {
-    let scale = measured.abs().max(reference.abs());
-    (measured / scale - reference / scale) / meter_accuracy
+    let inv = 1.0 / (meter_accuracy * measured.abs().max(reference.abs()));
+    measured * inv - reference * inv
 }
 
 /// Siegmund's approximation of a one-sided CUSUM's average run length for residuals
