@@ -5,12 +5,12 @@
 use std::ops::Range;
 
 use crate::faults::FaultScenario;
+use crate::model::signals::Measurement;
 use crate::model::turbine::Turbine;
 use crate::monitor::MonitorParams;
 use crate::study::books::{MonitorBooks, MonitorResult, SampleRecord, TurbineBooks};
 use crate::study::graph::{
-    ControllerCore, EnergyOut, GraphError, MonitorCore, PlantCore, PlantStep, SettledSample,
-    WindInput,
+    ControllerCore, EnergyOut, GraphError, MonitorCore, PlantCore, SettledSample, WindInput,
 };
 use crate::study::report::{MonitorReport, Report, ScenarioInfo, compensation_result};
 use crate::study::{GammaRun, Method, Study, StudyError};
@@ -124,6 +124,9 @@ struct Lane {
     /// Steady-state without compensation: the plant's side of the block of samples under way,
     /// waiting for the monitor's and the books' side (see [`Lane::steady_plant_pass`]).
     pending: Vec<(Option<SettledSample>, EnergyOut)>,
+    /// Dynamic: the torque reference sent for the control period under way (what the monitor
+    /// pairs the state that ends it with; carried from one sample to the next).
+    last_sent: f64,
 }
 
 fn graph_error(e: GraphError) -> StudyError {
@@ -164,6 +167,7 @@ impl Lane {
             sample_gamma_hat: 1.0,
             failed: None,
             pending: Vec::new(),
+            last_sent: 0.0,
         })
     }
 
@@ -257,55 +261,42 @@ impl Lane {
     }
 
     /// Dynamic: the plant's states and the controller's commands until the sample's time is
-    /// up, the monitor taking each state before the controller answers it.
+    /// up, the monitor taking each state (paired with the command sent for the period it ends)
+    /// before the controller answers it.
     fn dynamic_sample(
         &mut self,
         w: &WindInput,
         winds: Option<&[f64]>,
     ) -> Result<EnergyOut, StudyError> {
         let compensates = self.controller.compensates();
-        let mut step = match winds {
-            Some(v) => self.plant.start_with_winds(w, v),
-            None => self.plant.start(w),
-        }
-        .map_err(graph_error)?;
-        let energy = loop {
-            match step {
-                PlantStep::Energy(settled, e) => {
-                    if let (Some(s), Some(m)) = (settled, self.monitor.as_mut()) {
-                        m.state(&s).map_err(graph_error)?;
+        let sample_gamma_hat = self.sample_gamma_hat;
+        let (plant, controller, monitor, last_sent) = (
+            &mut self.plant,
+            &self.controller,
+            &mut self.monitor,
+            &mut self.last_sent,
+        );
+        plant
+            .dynamic_sample(w, winds, |r| {
+                let mut gamma_hat = sample_gamma_hat;
+                if let Some(m) = monitor.as_mut() {
+                    if r.commanded {
+                        m.period_ended(r, *last_sent);
                     }
-                    break e;
-                }
-                // In-process every sample is done before the next starts: nothing waits.
-                PlantStep::Held => {
-                    return Err(StudyError::Graph(format!(
-                        "sample {}: held behind an unfinished sample",
-                        w.sequence
-                    )));
-                }
-                PlantStep::State(s) => {
                     // Only the compensation needs the estimate at once.
-                    let gamma_hat = match self.monitor.as_mut() {
-                        Some(m) if compensates => m.state(&s).map_err(graph_error)?.gamma_hat,
-                        Some(m) => {
-                            m.take(&s).map_err(graph_error)?;
-                            self.sample_gamma_hat
-                        }
-                        None => self.sample_gamma_hat,
-                    };
-                    let (cmd, scale) = self.controller.answer(&s, gamma_hat);
-                    if let Some(m) = self.monitor.as_mut() {
-                        m.command(s.key, cmd.torque_ref);
+                    if compensates {
+                        gamma_hat = m.estimate().gamma_hat;
                     }
-                    step = self
-                        .plant
-                        .command(s.key, &cmd, scale)
-                        .map_err(graph_error)?;
                 }
-            }
-        };
-        Ok(energy)
+                let measured = Measurement {
+                    wind_speed: r.measured_wind_speed,
+                    generator_speed: r.generator_speed,
+                };
+                let (cmd, _) = controller.answer_measurement(&measured, gamma_hat);
+                *last_sent = cmd.torque_ref;
+                cmd
+            })
+            .map_err(graph_error)
     }
 
     /// As [`Lane::sample`], keeping the first error and doing nothing after it.
@@ -630,6 +621,7 @@ pub fn ideal_reference(
 mod tests {
     use super::*;
     use crate::study::books::MonitorBooks;
+    use crate::study::graph::PlantStep;
     use crate::wind::ReadOptions;
 
     /// Every kind of fault the steady-state method models (ambient temperature constant, so
@@ -637,9 +629,9 @@ mod tests {
     const FAULTS: &str = "\
 seed: 3
 torque:
-  - at: 2014-01-04T00:00:00Z
+  - at: 2014-01-02T00:00:00Z
     scale: 0.9
-  - at: 2014-01-08T00:00:00Z
+  - at: 2014-01-03T00:00:00Z
     offset_nm: -15000
     ramp_s: 1200
   - temperature_coefficient_per_k: -0.001
@@ -648,64 +640,78 @@ torque:
     rise_at_rated_k: 60
     time_constant_s: 3600
 sensors:
-  generator_speed: {gain: 1.01, bias: 0.05, noise_std: 0.1, dropouts: [{at: 2014-01-06T00:00:00Z, duration_s: 7200}]}
-  wind_speed: {gain: 0.98, noise_std: 0.2, stuck_from: 2014-01-12T00:00:00Z}
+  generator_speed: {gain: 1.01, bias: 0.05, noise_std: 0.1, dropouts: [{at: 2014-01-04T00:00:00Z, duration_s: 7200}]}
+  wind_speed: {gain: 0.98, noise_std: 0.2, stuck_from: 2014-01-05T00:00:00Z}
   electrical_power: {gain: 1.0, noise_std_pct: 1.0}
+commands:
+  delay_steps: 2
+  loss_probability: 0.05
 ";
 
-    fn fortnight() -> Series {
+    fn days(n: usize) -> Series {
         let mut s = Series::parse(
             crate::data::DEFAULT_WIND,
             crate::data::DEFAULT_WIND_NAME,
             &ReadOptions::wind(),
         )
         .unwrap();
-        s.samples.truncate(14 * 144);
+        s.samples.truncate(n * 144);
         // Gaps, as the replay gives them.
         for i in [100, 101, 102, 700] {
-            s.samples[i].value = None;
+            if let Some(sample) = s.samples.get_mut(i) {
+                sample.value = None;
+            }
         }
         s
     }
 
-    /// The steady-state node protocol in lockstep, as the plant, controller and monitor nodes
-    /// and the accountant run it: start, answer, command, the settled state to the monitor.
+    /// The node protocol in lockstep, as the plant, controller and monitor nodes and the
+    /// accountant run it: the plant's states, each taken by the monitor and answered by the
+    /// controller, the commands back to the plant (the in-process lanes' path before they took
+    /// whole samples in one call).
     fn by_messages(
         turbine: &Turbine,
         series: &Series,
         gamma: f64,
+        method: Method,
         ext: &Extensions,
     ) -> ExtendedRun {
-        let method = Method::SteadyState;
         let mut plant = PlantCore::new(turbine, gamma, method, &ext.scenario).unwrap();
         let controller = ControllerCore::new(turbine, ext.compensate);
         let params = ext.monitor.clone().unwrap();
         let mut monitor = MonitorCore::new(turbine, method, &params, ext.compensate).unwrap();
         let mut books = TurbineBooks::new("messages", method);
         let mut monitor_books = MonitorBooks::default();
-        let mut gamma_hat = 1.0;
+        let mut sample_gamma_hat = 1.0;
         for i in 0..series.len() {
             let w = wind_input(series, i, ext);
-            let energy = match plant.start(&w).unwrap() {
-                PlantStep::State(s) => {
-                    assert!(monitor.ready(&s));
-                    monitor.state(&s).unwrap();
-                    let (cmd, scale) = controller.answer(&s, gamma_hat);
-                    monitor.command(s.key, cmd.torque_ref);
-                    match plant.command(s.key, &cmd, scale).unwrap() {
-                        PlantStep::Energy(Some(settled), e) => {
-                            monitor.state(&settled).unwrap();
-                            e
+            let mut step = plant.start(&w).unwrap();
+            let energy = loop {
+                match step {
+                    PlantStep::Energy(settled, e) => {
+                        if let Some(s) = settled {
+                            monitor.state(&s).unwrap();
                         }
-                        other => panic!("sample {i}: {other:?}"),
+                        break e;
                     }
+                    PlantStep::State(s) => {
+                        assert!(monitor.ready(&s), "sample {i}: {s:?}");
+                        let estimate = monitor.state(&s).unwrap();
+                        // Steady-state: the estimate after the previous sample.
+                        let gamma_hat = match method {
+                            Method::Dynamic => estimate.gamma_hat,
+                            Method::SteadyState => sample_gamma_hat,
+                        };
+                        let (cmd, scale) = controller.answer(&s, gamma_hat);
+                        monitor.command(s.key, cmd.torque_ref);
+                        step = plant.command(s.key, &cmd, scale).unwrap();
+                    }
+                    PlantStep::Held => panic!("sample {i}: held"),
                 }
-                PlantStep::Energy(None, e) => e,
-                other => panic!("sample {i}: {other:?}"),
             };
             books.record(&sample_record(&energy, gamma)).unwrap();
             let summary = monitor.sample_done(energy.sequence);
-            gamma_hat = summary.estimate.gamma_hat;
+            sample_gamma_hat = summary.estimate.gamma_hat;
             monitor_books.record(&energy_summary(&energy), &summary);
         }
         ExtendedRun {
@@ -714,10 +720,9 @@ sensors:
         }
     }
 
-    #[test]
-    fn the_steady_state_lane_equals_the_node_protocol_to_the_last_bit() {
+    /// Runs every case both ways and compares them with `==`.
+    fn lanes_equal_messages(method: Method, series: &Series, turbulence_intensity: f64) {
         let turbine = Turbine::paper();
-        let series = fortnight();
         assert!(series.samples.iter().any(|s| s.value.is_none()));
         let faults = FaultScenario::parse(FAULTS, "faults.yaml").unwrap();
         for (scenario, compensate) in [
@@ -729,12 +734,12 @@ sensors:
                 scenario,
                 monitor: Some(MonitorParams::default()),
                 compensate,
-                ..Extensions::default()
+                turbulence_intensity,
+                turbulence_seed: 5,
             };
             for gamma in [1.0, 0.8] {
-                let lane =
-                    run_extended(&turbine, &series, gamma, Method::SteadyState, &ext).unwrap();
-                let messages = by_messages(&turbine, &series, gamma, &ext);
+                let lane = run_extended(&turbine, series, gamma, method, &ext).unwrap();
+                let messages = by_messages(&turbine, series, gamma, method, &ext);
                 assert_eq!(lane, messages, "γ {gamma}, compensate {compensate}");
                 let m = lane.monitor.unwrap();
                 assert!(!m.series.is_empty() && m.gamma_hat != 1.0);
@@ -743,14 +748,34 @@ sensors:
     }
 
     #[test]
-    fn a_dynamic_plant_refuses_a_whole_sample_in_one_call() {
+    fn the_steady_state_lane_equals_the_node_protocol_to_the_last_bit() {
+        lanes_equal_messages(Method::SteadyState, &days(14), 0.0);
+    }
+
+    #[test]
+    fn the_dynamic_lane_equals_the_node_protocol_to_the_last_bit() {
+        lanes_equal_messages(Method::Dynamic, &days(6), 0.0);
+    }
+
+    #[test]
+    fn the_turbulent_lane_equals_the_node_protocol_to_the_last_bit() {
+        lanes_equal_messages(Method::Dynamic, &days(6), 0.12);
+    }
+
+    #[test]
+    fn a_plant_refuses_the_other_methods_whole_sample() {
         let turbine = Turbine::paper();
-        let mut plant =
-            PlantCore::new(&turbine, 0.9, Method::Dynamic, &FaultScenario::default()).unwrap();
-        let w = wind_input(&fortnight(), 0, &Extensions::default());
+        let none = FaultScenario::default();
+        let w = wind_input(&days(1), 0, &Extensions::default());
+        let mut plant = PlantCore::new(&turbine, 0.9, Method::Dynamic, &none).unwrap();
         let e = plant
             .steady_sample(&w, |_| unreachable!("no command is asked for"))
             .unwrap_err();
         assert_eq!(e, GraphError::NotSteadyState("a whole sample in one call"));
+        let mut plant = PlantCore::new(&turbine, 0.9, Method::SteadyState, &none).unwrap();
+        let e = plant
+            .dynamic_sample(&w, None, |_| unreachable!("no command is asked for"))
+            .unwrap_err();
+        assert_eq!(e, GraphError::NotDynamic("a whole sample in one call"));
     }
 }

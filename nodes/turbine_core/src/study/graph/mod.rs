@@ -98,6 +98,23 @@ pub struct SettledSample {
     pub measured_power: f64,
 }
 
+/// What the controller and the monitor take of a dynamic state (the fields of its
+/// `GeneratorState` that [`ControllerCore::answer`] and [`MonitorCore::state`] read):
+/// [`PlantCore::dynamic_sample`] gives one per control period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeriodReading {
+    /// Simulated time [Unix s].
+    pub time: f64,
+    /// Whether the state ends a commanded control period.
+    pub commanded: bool,
+    /// ω_M as the speed sensor measures it [rad/s].
+    pub generator_speed: f64,
+    /// The anemometer's reading [m/s].
+    pub measured_wind_speed: f64,
+    /// The power meter's reading [W].
+    pub measured_power: f64,
+}
+
 /// What the plant books for one wind sample (a `SampleEnergy`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnergyOut {
@@ -149,6 +166,9 @@ pub enum GraphError {
         /// The key of the state waiting for a command.
         expected: StateKey,
     },
+    /// A call that only the dynamic method's protocol has.
+    #[error("{0} is the dynamic method's; this plant runs the steady-state one")]
+    NotDynamic(&'static str),
     /// A call that only the steady-state method's protocol has.
     #[error("{0} is the steady-state method's; this plant runs the dynamic one")]
     NotSteadyState(&'static str),

@@ -4,7 +4,7 @@ use crate::control::Compensation;
 use crate::model::turbine::Turbine;
 use crate::monitor::{Alarm, AlarmLevel, Estimate, MonitorParams, Observation, TorqueMonitor};
 use crate::study::Method;
-use crate::study::graph::{GraphError, SettledSample, StateKey, StateOut};
+use crate::study::graph::{GraphError, PeriodReading, SettledSample, StateKey, StateOut};
 
 /// The monitor's summary of one wind sample (a `MonitorSample`).
 #[derive(Clone, Debug, PartialEq)]
@@ -136,6 +136,13 @@ impl MonitorCore {
             s.torque_setpoint,
             s.measured_power,
         );
+    }
+
+    /// A dynamic state that ends a commanded period whose reference was `torque_ref`, read
+    /// as `r` (as [`MonitorCore::take`] takes its state, paired): the in-process study's path.
+    #[inline]
+    pub fn period_ended(&mut self, r: &PeriodReading, torque_ref: f64) {
+        self.update(r.time, r.generator_speed, torque_ref, r.measured_power);
     }
 
     /// One measurement of a commanded period.

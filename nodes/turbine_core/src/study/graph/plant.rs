@@ -7,7 +7,7 @@ use crate::model::regime::Regime;
 use crate::model::signals::{Measurement, PitchMode, TorqueCommand};
 use crate::model::turbine::{ModelError, OperatingPoint, Turbine};
 use crate::study::graph::{
-    EnergyOut, GraphError, PlantStep, SettledSample, StateKey, StateOut, WindInput,
+    EnergyOut, GraphError, PeriodReading, PlantStep, SettledSample, StateKey, StateOut, WindInput,
 };
 use crate::study::{LoopSettings, Method, SampleRun};
 use crate::wind::turbulence::KaimalTurbulence;
@@ -46,7 +46,7 @@ pub struct PlantCore {
     /// The last published state (where the next commanded period begins).
     last_key: Option<StateKey>,
     /// m_M, reference and pitch of the last period (for the state that ends it).
-    last_period: (f64, f64, PitchMode),
+    last_period: PeriodTorque,
     /// Whether the faults leave the steady-state method's closed form (10) exact.
     plain: bool,
     /// Missing samples' energies held behind a waiting sample (its sequence).
@@ -178,6 +178,32 @@ impl PlantCore {
             self.active.push_back(active);
             return Ok(PlantStep::State(out));
         }
+        let key = (w.sequence, 0);
+        let period = self.last_key.unwrap_or(key);
+        let (state, commanded, torque) = self.dynamic_start(w, winds)?;
+        let out = self.state_out(
+            key,
+            w.time,
+            commanded,
+            period,
+            &state,
+            torque,
+            w.true_speed,
+            true,
+        );
+        self.last_key = Some(key);
+        Ok(PlantStep::State(out))
+    }
+
+    /// Dynamic: a valid sample begins — its rotor winds, the state it starts from (carried
+    /// over, or the regime's equilibrium after a gap), whether a commanded period ended there,
+    /// and the torque of that period.
+    #[inline]
+    fn dynamic_start(
+        &mut self,
+        w: &WindInput,
+        winds: Option<&[f64]>,
+    ) -> Result<(PlantState, bool, PeriodTorque), GraphError> {
         match winds {
             Some(given) if w.turbulence_intensity > 0.0 => {
                 self.winds.clear();
@@ -196,16 +222,12 @@ impl PlantCore {
                 false,
             ),
         };
-        let period = self.last_key.unwrap_or((w.sequence, 0));
-        let key = (w.sequence, 0);
         let torque = if commanded {
             self.last_period
         } else {
             (0.0, 0.0, PitchMode::Optimal)
         };
-        let out = self.state_out(key, w.time, commanded, period, &state, torque, w, true);
         self.carried = Some(state);
-        self.last_key = Some(key);
         self.active.push_back(Active {
             wind: *w,
             run: SampleRun::new(w.true_speed, w.duration, self.settings),
@@ -215,7 +237,69 @@ impl PlantCore {
             torque_factor_sum: 0.0,
             torque_periods: 0,
         });
-        Ok(PlantStep::State(out))
+        Ok((state, commanded, torque))
+    }
+
+    /// Dynamic, all of one sample in one call — what [`PlantCore::start`] and
+    /// [`PlantCore::command`] compute for it, with `answer` giving the command for what the
+    /// sensors read at the start of each control period: the sample's energy. The in-process
+    /// study's path: no state messages are built and no command is matched to its state by key
+    /// (in lockstep each answers the state just read); the numbers are the same to the last bit
+    /// (tested).
+    #[inline]
+    pub fn dynamic_sample(
+        &mut self,
+        w: &WindInput,
+        winds: Option<&[f64]>,
+        mut answer: impl FnMut(&PeriodReading) -> TorqueCommand,
+    ) -> Result<EnergyOut, GraphError> {
+        if self.method != Method::Dynamic {
+            return Err(GraphError::NotDynamic("a whole sample in one call"));
+        }
+        if let Some((sequence, step)) = self.awaiting() {
+            return Err(GraphError::WrongCommand {
+                got: (w.sequence, 0),
+                expected: (sequence, step),
+            });
+        }
+        self.instantiate_faults(w);
+        if !w.valid {
+            self.carried = None;
+            self.last_key = None;
+            return Ok(self.missing(w));
+        }
+        let (state, commanded, torque) = self.dynamic_start(w, winds)?;
+        self.last_key = Some((w.sequence, 0));
+        let r = self.readings(&state, torque.0, w.true_speed, w.time, true);
+        let mut cmd = answer(&PeriodReading {
+            time: w.time,
+            commanded,
+            generator_speed: r.speed,
+            measured_wind_speed: r.wind,
+            measured_power: r.power_meas,
+        });
+        loop {
+            match self.period_core(&cmd)? {
+                PeriodEnd::Finished(energy) => return Ok(energy),
+                PeriodEnd::Next {
+                    key,
+                    time,
+                    state,
+                    torque,
+                    mean_wind,
+                } => {
+                    self.last_key = Some(key);
+                    let r = self.readings(&state, torque.0, mean_wind, time, true);
+                    cmd = answer(&PeriodReading {
+                        time,
+                        commanded: true,
+                        generator_speed: r.speed,
+                        measured_wind_speed: r.wind,
+                        measured_power: r.power_meas,
+                    });
+                }
+            }
+        }
     }
 
     /// Steady-state: the state a valid sample starts from, and the sample waiting for its
@@ -224,7 +308,7 @@ impl PlantCore {
         let state = self.provisional_state(w);
         let key = (w.sequence, 0);
         let idle = (0.0, 0.0, PitchMode::Optimal);
-        let out = self.state_out(key, w.time, false, key, &state, idle, w, false);
+        let out = self.state_out(key, w.time, false, key, &state, idle, w.true_speed, false);
         let active = Active {
             wind: *w,
             run: SampleRun::new(w.true_speed, w.duration, self.settings),
@@ -266,7 +350,7 @@ impl PlantCore {
         // The starting state is a function of the sample alone (its readings take no noise):
         // the node's samples arrive ahead of their commands, and each noise stream must be
         // drawn in one order however far ahead they arrive.
-        let r = self.readings(&start, 0.0, w, w.time, false);
+        let r = self.readings(&start, 0.0, w.true_speed, w.time, false);
         let (sent, scale) = answer(&Measurement {
             wind_speed: r.wind,
             generator_speed: r.speed,
@@ -405,10 +489,10 @@ impl PlantCore {
         period: StateKey,
         s: &PlantState,
         (m_m, m_ref, pitch): (f64, f64, PitchMode),
-        w: &WindInput,
+        mean_wind: f64,
         noisy: bool,
     ) -> StateOut {
-        let r = self.readings(s, m_m, w, time, noisy);
+        let r = self.readings(s, m_m, mean_wind, time, noisy);
         StateOut {
             key,
             time,
@@ -417,7 +501,7 @@ impl PlantCore {
             generator_speed: r.speed,
             true_generator_speed: s.generator_speed,
             measured_wind_speed: r.wind,
-            rotor_wind_speed: w.true_speed,
+            rotor_wind_speed: mean_wind,
             machine_torque: m_m,
             torque_setpoint: m_ref,
             pitch_mode: pitch,
@@ -433,7 +517,7 @@ impl PlantCore {
         &mut self,
         s: &PlantState,
         m_m: f64,
-        w: &WindInput,
+        mean_wind: f64,
         time: f64,
         noisy: bool,
     ) -> Readings {
@@ -444,14 +528,14 @@ impl PlantCore {
         if noisy {
             Readings {
                 speed: faults.generator_speed.read(s.generator_speed, time),
-                wind: faults.wind_speed.read(w.true_speed, time),
+                wind: faults.wind_speed.read(mean_wind, time),
                 power,
                 power_meas: faults.power_meter.read(power),
             }
         } else {
             Readings {
                 speed: faults.generator_speed.expected(s.generator_speed, time),
-                wind: faults.wind_speed.expected(w.true_speed, time),
+                wind: faults.wind_speed.expected(mean_wind, time),
                 power,
                 power_meas: faults.power_meter.expected(power),
             }
@@ -481,6 +565,26 @@ impl PlantCore {
     /// Dynamic: one control period under the command as the converter receives it. The sample
     /// under way stays where it is (it is the front of `active`).
     fn period(&mut self, sent: &TorqueCommand) -> Result<PlantStep, GraphError> {
+        match self.period_core(sent)? {
+            PeriodEnd::Finished(energy) => Ok(PlantStep::Energy(None, energy)),
+            PeriodEnd::Next {
+                key,
+                time,
+                state,
+                torque,
+                mean_wind,
+            } => {
+                let period = self.last_key.unwrap_or(key);
+                let out = self.state_out(key, time, true, period, &state, torque, mean_wind, true);
+                self.last_key = Some(key);
+                Ok(PlantStep::State(out))
+            }
+        }
+    }
+
+    /// Dynamic: integrates one control period of the sample under way under `sent`.
+    #[inline(always)]
+    fn period_core(&mut self, sent: &TorqueCommand) -> Result<PeriodEnd, GraphError> {
         let (scenario, rated_torque) = (&self.scenario, self.rated_torque);
         let faults = self
             .faults
@@ -513,24 +617,15 @@ impl PlantCore {
         if a.run.finished() {
             let energy = Self::energy_of(a);
             self.active.pop_front();
-            return Ok(PlantStep::Energy(None, energy));
+            return Ok(PeriodEnd::Finished(energy));
         }
-        let key = (a.wind.sequence, a.step);
-        let time = a.wind.time + a.run.elapsed();
-        let w = a.wind;
-        let period = self.last_key.unwrap_or(key);
-        let out = self.state_out(
-            key,
-            time,
-            true,
-            period,
-            &state,
-            (m_m, applied.torque_ref, applied.pitch),
-            &w,
-            true,
-        );
-        self.last_key = Some(key);
-        Ok(PlantStep::State(out))
+        Ok(PeriodEnd::Next {
+            key: (a.wind.sequence, a.step),
+            time: a.wind.time + a.run.elapsed(),
+            state,
+            torque: (m_m, applied.torque_ref, applied.pitch),
+            mean_wind: a.wind.true_speed,
+        })
     }
 
     /// Steady-state: the settled state of the commanded law, its energy.
@@ -590,7 +685,7 @@ impl PlantCore {
         let m_m = self.faults().torque.machine_torque(gamma, m_ref, w.time);
         let energy_j = -state.generator_speed * m_m * w.duration;
         self.faults().torque.advance(m_m, w.duration);
-        let readings = self.readings(&state, m_m, w, w.time + w.duration, true);
+        let readings = self.readings(&state, m_m, w.true_speed, w.time + w.duration, true);
         Settled {
             state,
             m_m,
@@ -646,6 +741,24 @@ impl PlantCore {
             law(speed),
         )
     }
+}
+
+/// m_M, the torque reference applied and the pitch request over a control period.
+type PeriodTorque = (f64, f64, PitchMode);
+
+/// Where a control period ends (dynamic).
+enum PeriodEnd {
+    /// The sample's time is up: its energy.
+    Finished(EnergyOut),
+    /// The state that ends the period, within the sample.
+    Next {
+        key: StateKey,
+        time: f64,
+        state: PlantState,
+        torque: PeriodTorque,
+        /// The sample's mean wind (what the anemometer reads).
+        mean_wind: f64,
+    },
 }
 
 /// What the sensors and the power meter read of a state.
