@@ -44,12 +44,19 @@ impl CommandChannel {
     /// per call when p > 0); the converter then keeps applying the last command it applied. The
     /// very first arriving command is never lost, as there is nothing to hold yet (its draw is
     /// still taken, so the numbers depend only on the number of calls).
-    #[inline]
+    #[inline(always)]
     pub fn deliver(&mut self, cmd: TorqueCommand) -> TorqueCommand {
         if self.delay_steps == 0 && self.loss_probability == 0.0 {
             self.delivered += 1;
             return cmd;
         }
+        self.deliver_faulty(cmd)
+    }
+
+    /// [`CommandChannel::deliver`] with a delay or losses (out of line: the ideal channel's
+    /// test is all that the per-period path carries).
+    #[inline(never)]
+    fn deliver_faulty(&mut self, cmd: TorqueCommand) -> TorqueCommand {
         self.in_flight.push_back(cmd);
         if self.in_flight.len() > self.delay_steps + 1 {
             self.in_flight.pop_front();
