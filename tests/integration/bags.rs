@@ -87,6 +87,58 @@ fn png_size(path: &Path) -> (u32, u32) {
     (be(16), be(20))
 }
 
+/// A count from the recorder's closing line (`bag … finished: N messages (/topic n, …)`).
+fn recorded_count(output: &str, topic: &str) -> u64 {
+    let line = output
+        .lines()
+        .find(|l| l.contains("finished:") && l.contains(" messages ("))
+        .unwrap_or_else(|| panic!("no closing line of the recorder\n{output}"));
+    let at = line
+        .find(&format!("{topic} "))
+        .unwrap_or_else(|| panic!("{topic} not in {line}"));
+    line[at + topic.len() + 1..]
+        .split([',', ')'])
+        .next()
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no count of {topic} in {line}"))
+}
+
+/// With the monitors the plants also publish each sample's settled state, after the starting
+/// states of the samples already waiting: the recorder's acknowledgements must release the
+/// states in the order they were published, or a plant's window fills and the study stalls
+/// (it did, within the first 100–2 900 samples of every full-year run).
+#[test]
+fn a_study_recorded_with_its_monitors_keeps_every_state_and_does_not_stall() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = 4464;
+    let (live, out) = record_study(
+        dir.path(),
+        rows,
+        99,
+        &["monitor:=true"],
+        Duration::from_secs(240),
+    );
+    assert!(!out.contains("going on without it"), "{out}");
+    let results = live["results"].as_array().unwrap();
+    assert_eq!(results.len(), 4);
+    for r in results {
+        assert!(r["monitor"]["gamma_hat"].is_number(), "{r}");
+    }
+    for ns in ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"] {
+        // Every sample of the month is valid: a starting and a settled state each.
+        let states = recorded_count(&out, &format!("{ns}/generator_state"));
+        assert_eq!(states, 2 * rows as u64, "{ns}");
+        assert_eq!(
+            recorded_count(&out, &format!("{ns}/torque_command")),
+            rows as u64
+        );
+        assert_eq!(
+            recorded_count(&out, &format!("{ns}/sample_energy")),
+            rows as u64
+        );
+    }
+}
+
 #[test]
 fn recorded_month_equals_the_live_report_for_us_and_for_foreign_readers() {
     let dir = tempfile::tempdir().unwrap();

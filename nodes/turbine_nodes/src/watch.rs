@@ -59,6 +59,14 @@ impl ProgressWatch {
         }
     }
 
+    /// The node could not listen until `now` (it waited for a bag recorder): silence before then
+    /// does not count, the accountant gets a full `peer_timeout` from now.
+    pub fn held_up(&mut self, now: Instant) {
+        if let Some(last) = &mut self.last {
+            *last = (*last).max(now);
+        }
+    }
+
     /// When the silence becomes a failure; `None` before the first message or when off.
     pub fn deadline(&self) -> Option<Instant> {
         Some(self.last? + self.timeout?)
@@ -165,6 +173,27 @@ mod tests {
         let mut off = ProgressWatch::new(0.0);
         off.heard(&progress(""), t0).unwrap();
         assert_eq!(off.deadline(), None);
+    }
+
+    #[test]
+    fn a_node_held_up_gets_a_full_timeout_after_it_listens_again() {
+        let t0 = Instant::now();
+        let s = Duration::from_secs;
+        let mut w = ProgressWatch::new(5.0);
+        w.held_up(t0 + s(10));
+        assert_eq!(
+            w.deadline(),
+            None,
+            "still not armed before the study speaks"
+        );
+        w.heard(&progress(""), t0).unwrap();
+        // Ten seconds waiting for a silent recorder: the accountant's progress is unread.
+        w.held_up(t0 + s(10));
+        assert_eq!(w.deadline(), Some(t0 + s(15)));
+        // A later word counts as usual; an earlier hold-up changes nothing.
+        w.heard(&progress(""), t0 + s(12)).unwrap();
+        w.held_up(t0 + s(11));
+        assert_eq!(w.deadline(), Some(t0 + s(17)));
     }
 
     #[test]

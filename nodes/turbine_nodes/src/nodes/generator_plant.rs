@@ -57,28 +57,28 @@ impl RecorderGate {
         self.stopped = !m.recording;
         if m.recording {
             self.active = true;
-            while p.front().is_some_and(|&s| s <= (m.sequence, m.step)) {
-                p.pop_front();
-            }
+            acknowledge_through(&mut p, (m.sequence, m.step));
         } else {
             self.active = false;
             p.clear();
         }
     }
 
-    /// Waits until one more state may be published.
+    /// Waits until one more state may be published; whether it had to wait.
     async fn admit(
         &mut self,
         published: &std::cell::RefCell<VecDeque<(u64, u32)>>,
         node: &RosNode,
-    ) -> Result<()> {
+    ) -> Result<bool> {
         use futures::FutureExt;
         // Acknowledgements that have come meanwhile (a recorder may have joined).
         while let Some(m) = self.acks.next().now_or_never() {
             let m = m.context("the recorder's acknowledgements ended")??;
             self.take(m, published);
         }
+        let mut waited = false;
         while self.active && published.borrow().len() >= self.window {
+            waited = true;
             match tokio::time::timeout(RECORDER_SILENCE, self.acks.next()).await {
                 Ok(m) => {
                     let m = m.context("the recorder's acknowledgements ended")??;
@@ -100,7 +100,20 @@ impl RecorderGate {
                 p.pop_front();
             }
         }
-        Ok(())
+        Ok(waited)
+    }
+}
+
+/// Drops the states published up to and including `acked`, the last one the recorder has, in the
+/// order they were published (the order it receives them in). Not by comparing positions: with
+/// the settled states, a sample's `(n, 1)` is published after the `(n + k, 0)` of the samples
+/// already waiting, so the published positions are not in order, and dropping "everything ≤
+/// `acked`" kept states the recorder had — the window filled and the plant waited for
+/// acknowledgements that could not come. A position not among them (dropped while no recorder
+/// waited) drops nothing.
+fn acknowledge_through(published: &mut VecDeque<(u64, u32)>, acked: (u64, u32)) {
+    if let Some(i) = published.iter().position(|&s| s == acked) {
+        published.drain(..=i);
     }
 }
 
@@ -270,7 +283,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated (from {from})", w.sequence, expected_wind);
                 }
                 expected_wind += 1;
-                gate.admit(&out.published, &node).await?;
+                if gate.admit(&out.published, &node).await? {
+                    // Progress that came while it waited is still unread.
+                    peers.held_up(tokio::time::Instant::now());
+                }
                 let w = wind_input_of(&w);
                 match method {
                     // Samples are answered in order; the plant keeps those waiting.
@@ -292,7 +308,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             }
             c = cmds.next() => {
                 let (c, _) = c.context("command stream ended")?.map_err(|e| anyhow!("torque command: {e:?}"))?;
-                gate.admit(&out.published, &node).await?;
+                if gate.admit(&out.published, &node).await? {
+                    // Progress that came while it waited is still unread.
+                    peers.held_up(tokio::time::Instant::now());
+                }
                 let cmd = command_of(&c).ok_or_else(|| anyhow!("torque command {}/{} has unknown regime {} or pitch mode {}", c.sequence, c.step, c.regime, c.pitch_mode))?;
                 if paced_dynamic {
                     latest_cmd = Some(cmd);
@@ -305,7 +324,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 out.released(&mut core)?;
             }
             _ = timer.tick(), if paced_dynamic => {
-                gate.admit(&out.published, &node).await?;
+                if gate.admit(&out.published, &node).await? {
+                    // Progress that came while it waited is still unread.
+                    peers.held_up(tokio::time::Instant::now());
+                }
                 // Real communication delay: the last command received is applied.
                 let cmd = latest_cmd.unwrap_or(TorqueCommand {
                     regime: turbine_core::model::regime::Regime::I,
@@ -331,5 +353,33 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn acknowledgements_drop_the_states_published_up_to_the_acknowledged_one() {
+        // Steady-state with the monitor: samples 10..13 wait, then 10 and 11 settle.
+        let order = [
+            (10, 0),
+            (11, 0),
+            (12, 0),
+            (13, 0),
+            (10, 1),
+            (14, 0),
+            (11, 1),
+        ];
+        let mut published: VecDeque<(u64, u32)> = order.into_iter().collect();
+        // The recorder has everything up to (10, 1): all but the last two.
+        acknowledge_through(&mut published, (10, 1));
+        assert_eq!(Vec::from(published.clone()), [(14, 0), (11, 1)]);
+        // Already dropped (or never published while a recorder waited): nothing changes.
+        acknowledge_through(&mut published, (12, 0));
+        assert_eq!(published.len(), 2);
+        acknowledge_through(&mut published, (11, 1));
+        assert!(published.is_empty());
     }
 }
