@@ -209,7 +209,7 @@ ros_message! {
         measured_speed: f64,
         /// What the rotor sees [m/s].
         true_speed: f64,
-        /// Duration [s].
+        /// Duration \[s\].
         duration: f64,
         /// Turbulence intensity σ/mean of the synthesised wind (0: none).
         turbulence_intensity: f64,
@@ -251,9 +251,9 @@ ros_message! {
         tip_speed_ratio: f64,
         /// c_P.
         power_coefficient: f64,
-        /// −ω_M m_M [W].
+        /// −ω_M m_M \[W\].
         power: f64,
-        /// The power meter's reading [W].
+        /// The power meter's reading \[W\].
         measured_power: f64,
     }
 }
@@ -312,15 +312,15 @@ ros_message! {
         regime: u8,
         /// False for a missing sample.
         valid: bool,
-        /// ∫ −ω_M m_M dt [J].
+        /// ∫ −ω_M m_M dt \[J\].
         energy: f64,
-        /// Duration [s].
+        /// Duration \[s\].
         duration: f64,
         /// γ of the plant.
         gamma: f64,
         /// Control periods integrated.
         control_steps: u32,
-        /// Time skipped by fast-forward [s].
+        /// Time skipped by fast-forward \[s\].
         fast_forwarded: f64,
         /// Whether the loop had settled at the end.
         settled: bool,
@@ -344,11 +344,11 @@ ros_message! {
         samples_accounted: u64,
         /// Samples in the series.
         samples_total: u64,
-        /// Per regime I–IV [Wh].
+        /// Per regime I–IV \[Wh\].
         energy_by_regime: [f64; 4],
-        /// Total [Wh].
+        /// Total \[Wh\].
         energy: f64,
-        /// [EUR].
+        /// \[EUR\].
         earnings: f64,
     }
 }
@@ -441,7 +441,7 @@ ros_message! {
         alarm: u8,
         /// Measurements that updated the estimate.
         updates: u32,
-        /// Times of the alarms raised [s].
+        /// Times of the alarms raised \[s\].
         alarm_times: Vec<f64>,
         /// Their levels.
         alarm_levels: Vec<u8>,

@@ -202,6 +202,8 @@ enum MethodArg {
 }
 
 #[derive(Args)]
+// The field docs are the `--help` texts: `[s]`, `[W]` are units, not links.
+#[allow(rustdoc::broken_intra_doc_links)]
 struct StudyArgs {
     /// Wind file (delimited text with a header). Default: the bundled La Haute Borne 2014 data.
     #[arg(long, value_name = "FILE")]

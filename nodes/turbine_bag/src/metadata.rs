@@ -155,7 +155,7 @@ pub struct FileRecord {
     pub path: String,
     /// Earliest log time [ns since the epoch].
     pub starting_time_ns: u64,
-    /// Latest minus earliest log time [ns].
+    /// Latest minus earliest log time \[ns\].
     pub duration_ns: u64,
     /// Messages in the file.
     pub message_count: u64,
@@ -168,7 +168,7 @@ pub struct BagMetadata {
     pub version: u32,
     /// `mcap` or `sqlite3`.
     pub storage_identifier: String,
-    /// Latest minus earliest log time [ns].
+    /// Latest minus earliest log time \[ns\].
     pub duration_ns: u64,
     /// Earliest log time [ns since the epoch].
     pub starting_time_ns: u64,

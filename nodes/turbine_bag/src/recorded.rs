@@ -69,7 +69,7 @@ pub struct RecordedRun {
     pub wind_file: Option<String>,
     /// The study's speed-up, if the bag says.
     pub speedup: Option<f64>,
-    /// Wall time the recording spanned [s].
+    /// Wall time the recording spanned \[s\].
     pub recorded_s: f64,
 }
 
@@ -344,7 +344,7 @@ impl RecordedRun {
         })
     }
 
-    /// Mean electrical power of each turbine per wind sample [W] (`None` for a missing sample),
+    /// Mean electrical power of each turbine per wind sample \[W\] (`None` for a missing sample),
     /// aligned with [`RecordedRun::wind`].
     pub fn mean_power(&self, turbine: &RecordedTurbine) -> Vec<Option<f64>> {
         let mut out = vec![None; self.wind.len()];

@@ -47,7 +47,7 @@ pub mod data {
         include_str!("../../../data/la_haute_borne_R80711_2014_10min.csv");
     /// Name of the measured power file, as shown in reports.
     pub const DEFAULT_POWER_NAME: &str = "data/la_haute_borne_R80711_2014_power_kw.csv";
-    /// The same turbine's measured active power, 2014, 10-min means [kW].
+    /// The same turbine's measured active power, 2014, 10-min means \[kW\].
     pub const DEFAULT_POWER: &str =
         include_str!("../../../data/la_haute_borne_R80711_2014_power_kw.csv");
 }

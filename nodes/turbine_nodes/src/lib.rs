@@ -442,7 +442,7 @@ pub(crate) fn print_peak_memory() {
     }
 }
 
-/// Peak resident memory of this process [KiB], from `/proc/self/status` (Linux).
+/// Peak resident memory of this process \[KiB\], from `/proc/self/status` (Linux).
 pub fn peak_memory_kib() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     status

@@ -53,11 +53,11 @@ pub use fig8::{MonitorRuns, MonitorTrace, monitor_traces};
 
 use draw::{DResult, GammaPalette};
 
-/// A sensible figure size [px]: 1200 × 800.
+/// A sensible figure size \[px\]: 1200 × 800.
 pub const DEFAULT_SIZE: (u32, u32) = (1200, 800);
-/// The smallest accepted figure size [px].
+/// The smallest accepted figure size \[px\].
 pub const MIN_SIZE: (u32, u32) = (320, 240);
-/// The largest accepted figure size [px].
+/// The largest accepted figure size \[px\].
 pub const MAX_SIZE: (u32, u32) = (10_000, 10_000);
 
 /// Name of Fig. 4: c_P(λ, β_opt)/λ³ and the γ-shifted equilibria of (10).
@@ -80,7 +80,7 @@ const FONT_BYTES: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
 pub struct RunSeries {
     /// Start of the first sample [s since 1970-01-01 UTC].
     pub start_unix_s: f64,
-    /// Duration of each sample [s].
+    /// Duration of each sample \[s\].
     pub step_s: f64,
     /// Mean wind speed per sample [m/s] (None: missing sample).
     pub wind_speed: Vec<Option<f64>>,
@@ -88,7 +88,7 @@ pub struct RunSeries {
     pub turbines: Vec<TurbineSeries>,
 }
 
-/// One turbine's mean electrical power per sample [W] (None: missing sample), aligned with
+/// One turbine's mean electrical power per sample \[W\] (None: missing sample), aligned with
 /// wind_speed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TurbineSeries {
@@ -96,7 +96,7 @@ pub struct TurbineSeries {
     pub name: String,
     /// Its torque deviation factor γ.
     pub gamma: f64,
-    /// Mean electrical power per sample [W].
+    /// Mean electrical power per sample \[W\].
     pub power_w: Vec<Option<f64>>,
 }
 

@@ -255,7 +255,7 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// ROS time [s]: the latest `/clock` with `use_sim_time` (0 before the first), else the
+    /// ROS time \[s\]: the latest `/clock` with `use_sim_time` (0 before the first), else the
     /// system clock.
     pub fn now(&self) -> f64 {
         match &self.sim_time {
@@ -563,7 +563,7 @@ impl RosNode {
         Ok(())
     }
 
-    /// ROS time [s]: the latest `/clock` with `use_sim_time` (0 before the first), else the
+    /// ROS time \[s\]: the latest `/clock` with `use_sim_time` (0 before the first), else the
     /// system clock.
     pub fn now(&self) -> f64 {
         self.logger.now()

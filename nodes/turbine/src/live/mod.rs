@@ -36,6 +36,8 @@ pub use progress::{Progress, ProgressEvent, progress_line, watch_study_progress}
 
 /// `turbine topics`.
 #[derive(Args)]
+// The field docs are the `--help` texts: `[s]`, `[W]` are units, not links.
+#[allow(rustdoc::broken_intra_doc_links)]
 pub struct TopicsArgs {
     /// Accepted for `ros2 topic list -t` habits: the types are always shown.
     #[arg(short = 't', long)]
@@ -53,6 +55,8 @@ pub struct TopicsArgs {
 
 /// `turbine nodes`.
 #[derive(Args)]
+// The field docs are the `--help` texts: `[s]`, `[W]` are units, not links.
+#[allow(rustdoc::broken_intra_doc_links)]
 pub struct NodesArgs {
     /// Also list hidden nodes (a name starting with `_`), such as the ROS tools' own.
     #[arg(short = 'a', long)]

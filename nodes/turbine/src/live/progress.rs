@@ -97,7 +97,7 @@ pub enum ProgressEvent {
         done: u64,
         /// Samples in all.
         total: u64,
-        /// Its stamp [s], none on the completion message (which has no sample time).
+        /// Its stamp \[s\], none on the completion message (which has no sample time).
         sim_time: Option<f64>,
         /// The study is complete.
         complete: bool,

@@ -36,7 +36,7 @@ pub enum LedgerError {
     },
 }
 
-/// Energy per regime [Wh] with a check that sample sequence numbers arrive 0, 1, 2, … once each.
+/// Energy per regime \[Wh\] with a check that sample sequence numbers arrive 0, 1, 2, … once each.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
     by_regime_wh: [f64; 4],
@@ -101,12 +101,12 @@ impl EnergyLedger {
         }
     }
 
-    /// Energy per regime I–IV [Wh].
+    /// Energy per regime I–IV \[Wh\].
     pub fn by_regime_wh(&self) -> [f64; 4] {
         self.by_regime_wh
     }
 
-    /// Total energy [Wh].
+    /// Total energy \[Wh\].
     pub fn total_wh(&self) -> f64 {
         self.by_regime_wh.iter().sum()
     }

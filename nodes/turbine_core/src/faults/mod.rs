@@ -151,9 +151,9 @@ pub enum ScenarioError {
 pub struct Step {
     /// From this time on [Unix s]; `None` = the start of the data.
     pub at: Option<f64>,
-    /// The value reached (a scale [1] or an offset [N m]).
+    /// The value reached (a scale \[1\] or an offset [N m]).
     pub value: f64,
-    /// Duration of the linear ramp to it [s]; 0 = a step.
+    /// Duration of the linear ramp to it \[s\]; 0 = a step.
     pub ramp_s: f64,
 }
 
@@ -175,9 +175,9 @@ pub struct ThermalDrift {
     pub reference_c: f64,
     /// The ambient temperature.
     pub ambient: Ambient,
-    /// Steady temperature rise at rated torque [K].
+    /// Steady temperature rise at rated torque \[K\].
     pub rise_at_rated_k: f64,
-    /// Thermal time constant [s].
+    /// Thermal time constant \[s\].
     pub time_constant_s: f64,
 }
 
@@ -197,14 +197,14 @@ pub enum TorqueEntry {
 pub struct Dropout {
     /// Start [Unix s].
     pub at: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub duration_s: f64,
 }
 
 /// The errors of a speed or wind sensor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SensorError {
-    /// Gain [1].
+    /// Gain \[1\].
     pub gain: f64,
     /// Bias, in the measured unit.
     pub bias: f64,
@@ -242,11 +242,11 @@ impl SensorError {
 /// The errors of the electrical power meter.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PowerMeterError {
-    /// Gain [1].
+    /// Gain \[1\].
     pub gain: f64,
     /// Standard deviation of the relative noise [% of the reading].
     pub noise_std_pct: f64,
-    /// Bias [W].
+    /// Bias \[W\].
     pub bias_w: f64,
 }
 
@@ -268,7 +268,7 @@ pub struct SensorFaults {
     pub generator_speed: SensorError,
     /// The nacelle anemometer [m/s].
     pub wind_speed: SensorError,
-    /// The power meter [W].
+    /// The power meter \[W\].
     pub electrical_power: PowerMeterError,
 }
 

@@ -98,7 +98,7 @@ impl PowerMeter {
         }
     }
 
-    /// The reading [W] of `true_power` [W]: gain · true · (1 + noise_std_pct/100 · N(0, 1)) +
+    /// The reading \[W\] of `true_power` \[W\]: gain · true · (1 + noise_std_pct/100 · N(0, 1)) +
     /// bias_w. A random number is drawn only with noise.
     #[inline]
     pub fn read(&mut self, true_power: f64) -> f64 {

@@ -232,7 +232,7 @@ impl TorqueFaultModel {
         if torque_ref != 0.0 { m + offset } else { m }
     }
 
-    /// Advances the generator temperature over a period of `dt` [s] in which the machine
+    /// Advances the generator temperature over a period of `dt` \[s\] in which the machine
     /// torque was `machine_torque` [N m]: the first-order model, discretised exactly for a
     /// constant input, so one long step and many short ones of the same input agree.
     #[inline]
@@ -244,7 +244,7 @@ impl TorqueFaultModel {
         }
     }
 
-    /// The generator temperature rise over ambient [K] (0 without a thermal entry).
+    /// The generator temperature rise over ambient \[K\] (0 without a thermal entry).
     pub fn rise(&self) -> f64 {
         self.thermal.as_ref().map_or(0.0, |th| th.rise)
     }

@@ -41,7 +41,7 @@ pub enum CpSurface {
 }
 
 impl CpSurface {
-    /// c_P at tip-speed ratio `lambda` [1] and pitch `beta_deg` [°].
+    /// c_P at tip-speed ratio `lambda` \[1\] and pitch `beta_deg` [°].
     #[inline]
     pub fn cp(&self, lambda: f64, beta_deg: f64) -> f64 {
         match self {
@@ -424,11 +424,11 @@ fn parse_numbers(cells: &[&str], source: &str, line: usize) -> Result<Vec<f64>, 
 /// The maximum power point of a surface.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Mpp {
-    /// λ*_opt [1].
+    /// λ*_opt \[1\].
     pub lambda_opt: f64,
     /// β_opt [°].
     pub beta_opt_deg: f64,
-    /// c*_P,opt = c_P(λ*_opt, β_opt) [1].
+    /// c*_P,opt = c_P(λ*_opt, β_opt) \[1\].
     pub cp_opt: f64,
 }
 

@@ -31,7 +31,7 @@ impl PlantParams {
 pub struct PlantState {
     /// ω_M [rad/s].
     pub generator_speed: f64,
-    /// ∫ −ω_M m_M dt [J] (electrical = mechanical, A.3).
+    /// ∫ −ω_M m_M dt \[J\] (electrical = mechanical, A.3).
     pub energy_j: f64,
 }
 
@@ -40,9 +40,9 @@ pub struct PlantState {
 pub struct PlantOutput {
     /// m_M = γ m_M,ref [N m] applied during the step.
     pub machine_torque: f64,
-    /// Electrical power −ω_M m_M at the end of the step [W].
+    /// Electrical power −ω_M m_M at the end of the step \[W\].
     pub power: f64,
-    /// Energy delivered during the step [J].
+    /// Energy delivered during the step \[J\].
     pub energy_j: f64,
 }
 
@@ -168,7 +168,7 @@ impl GammaPlant {
         self.rhs(m_m, wind, pitch).derivative(x)
     }
 
-    /// Integrates one control period `dt` [s] with the command held (zero-order hold) and
+    /// Integrates one control period `dt` \[s\] with the command held (zero-order hold) and
     /// m_M = γ m_M,ref.
     pub fn step(
         &self,
@@ -186,7 +186,7 @@ impl GammaPlant {
         )
     }
 
-    /// Integrates one control period `dt` [s] with the machine torque `m_m` [N m] held: the
+    /// Integrates one control period `dt` \[s\] with the machine torque `m_m` [N m] held: the
     /// drive train alone, for a machine torque that deviates from γ m_M,ref in other ways too
     /// (the fault scenarios).
     pub fn integrate(
@@ -233,7 +233,7 @@ impl GammaPlant {
         }
     }
 
-    /// Energy [J] of a sample held at a steady state for `duration` [s] under `cmd`: the
+    /// Energy \[J\] of a sample held at a steady state for `duration` \[s\] under `cmd`: the
     /// steady-state method, −ω_M γ m_M,ref · duration. At the equilibria of
     /// [`GammaPlant::initial_state`] this is c*_P,γ p_W · duration in II and γ p_nom · duration in
     /// III, (11) and (15).

@@ -169,9 +169,9 @@ pub enum ModelError {
 pub struct OperatingPoint {
     /// γ.
     pub gamma: f64,
-    /// λ*_γ [1].
+    /// λ*_γ \[1\].
     pub lambda_star: f64,
-    /// c*_P,γ = c_P(λ*_γ, β_opt) [1].
+    /// c*_P,γ = c_P(λ*_γ, β_opt) \[1\].
     pub cp_star: f64,
 }
 
@@ -264,7 +264,7 @@ impl Turbine {
         self.regime3_law
     }
 
-    /// p_T,nom [W].
+    /// p_T,nom \[W\].
     pub fn rated_power(&self) -> f64 {
         self.rated_power
     }
@@ -303,7 +303,7 @@ impl Turbine {
             / (p.gear_ratio.powi(3) * self.mpp.lambda_opt.powi(3))
     }
 
-    /// Wind power p_W = ½ ρ π r² v³ [W], (3).
+    /// Wind power p_W = ½ ρ π r² v³ \[W\], (3).
     #[inline]
     pub fn wind_power(&self, wind_speed: f64) -> f64 {
         self.half_rho_area * wind_speed * wind_speed * wind_speed
@@ -341,7 +341,7 @@ impl Turbine {
             / lambda
     }
 
-    /// Turbine power p_T = c_P p_W [W], (4).
+    /// Turbine power p_T = c_P p_W \[W\], (4).
     pub fn aero_power(&self, rotor_speed: f64, wind_speed: f64, beta_deg: f64) -> f64 {
         let lambda = self.tip_speed_ratio(rotor_speed, wind_speed);
         self.surface.cp(lambda, beta_deg) * self.wind_power(wind_speed)
@@ -421,7 +421,7 @@ impl Turbine {
         })
     }
 
-    /// Steady-state turbine power [W] of a sample with wind speed `wind_speed` for the operating
+    /// Steady-state turbine power \[W\] of a sample with wind speed `wind_speed` for the operating
     /// point `op`: 0 in I and IV, c*_P,γ p_W in II (11), γ p_T,nom in III (15).
     pub fn steady_power(&self, wind_speed: f64, op: &OperatingPoint) -> f64 {
         match self.regime(wind_speed) {

@@ -13,7 +13,7 @@ use serde::Serialize;
 /// Siegmund's offset for the normal CUSUM: the threshold `h` acts like `h + 1.166`.
 pub const SIEGMUND_OFFSET: f64 = 1.166;
 
-/// The residual of a reading `y` against the nominal reading `x` [pu], in units of the meter's
+/// The residual of a reading `y` against the nominal reading `x` \[pu\], in units of the meter's
 /// standard error: `z = (y − x) / (σ_rel max(|y|, |x|))`.
 ///
 /// Under γ0 the error's scale is `σ_rel |x|`; the `max` keeps the scale from collapsing when the

@@ -25,9 +25,9 @@ pub const RATIO_LIMIT: f64 = 10.0;
 /// The filter's state record: estimate and its variance.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct GammaState {
-    /// γ̂ [1].
+    /// γ̂ \[1\].
     pub gamma: f64,
-    /// Variance of γ̂ [1].
+    /// Variance of γ̂ \[1\].
     pub variance: f64,
 }
 
@@ -91,7 +91,7 @@ impl GammaEstimator {
         self.drift_rate
     }
 
-    /// Whether a reference power `x` and reading `y` [pu] carry information on γ: both finite
+    /// Whether a reference power `x` and reading `y` \[pu\] carry information on γ: both finite
     /// and `|x| ≥ x_min`.
     #[inline]
     pub fn usable(&self, reference: f64, measured: f64) -> bool {
@@ -139,7 +139,7 @@ impl GammaEstimator {
         (gain, predicted * r / (predicted + r))
     }
 
-    /// Tracking time constant [s] at steady state for observations every `dt` seconds: an
+    /// Tracking time constant \[s\] at steady state for observations every `dt` seconds: an
     /// error decays as `e^{−t/τ}`. About `σ_rel · sqrt(dt / q)` while the gain is small.
     pub fn time_constant(&self, dt: f64) -> f64 {
         let (gain, _) = self.steady_state(dt);

@@ -132,20 +132,20 @@ impl MonitorParams {
 pub struct Observation {
     /// End of the period, simulated time [Unix s].
     pub time: f64,
-    /// Length of the period [s]: 1 in the dynamic method, 600 in the steady-state one.
+    /// Length of the period \[s\]: 1 in the dynamic method, 600 in the steady-state one.
     pub dt: f64,
     /// Measured generator speed ω_meas [rad/s].
     pub generator_speed: f64,
     /// Torque reference m_M,ref applied during the period [N m] (negative while generating).
     pub torque_ref: f64,
-    /// The power meter's reading P_meas [W] (positive while generating).
+    /// The power meter's reading P_meas \[W\] (positive while generating).
     pub measured_power: f64,
     /// Whether the turbine is producing: regime II or III with m_M,ref ≠ 0.
     pub producing: bool,
 }
 
 impl Observation {
-    /// x = −ω_meas m_M,ref [W], the power the reference should give.
+    /// x = −ω_meas m_M,ref \[W\], the power the reference should give.
     #[inline]
     pub fn reference_power(&self) -> f64 {
         -self.generator_speed * self.torque_ref
@@ -189,9 +189,9 @@ impl AlarmLevel {
 /// The monitor's output after an observation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Estimate {
-    /// γ̂ [1].
+    /// γ̂ \[1\].
     pub gamma_hat: f64,
-    /// Standard deviation of γ̂ [1].
+    /// Standard deviation of γ̂ \[1\].
     pub gamma_std: f64,
     /// The CUSUM statistic `max(S⁺, S⁻)` [standard errors].
     pub statistic: f64,
@@ -208,7 +208,7 @@ pub struct Alarm {
     pub at: f64,
     /// The new level (WARN or ERROR).
     pub level: AlarmLevel,
-    /// γ̂ after that observation [1].
+    /// γ̂ after that observation \[1\].
     pub gamma_hat: f64,
 }
 
@@ -235,7 +235,7 @@ pub struct TorqueMonitor {
 }
 
 impl TorqueMonitor {
-    /// A monitor for a turbine of `rated_power` [W]; `torque_limit` [N m] is the converter's
+    /// A monitor for a turbine of `rated_power` \[W\]; `torque_limit` [N m] is the converter's
     /// torque (current) limit, `None` if the reference never saturates.
     pub fn new(
         params: &MonitorParams,

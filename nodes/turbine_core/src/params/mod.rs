@@ -284,6 +284,9 @@ macro_rules! parameter_struct {
     ) => {
         $(#[$meta])*
         #[derive(Clone, Debug, PartialEq)]
+        // The field docs are also the parameters' descriptions (`turbine params`, `ros2 param
+        // describe`), written for people: `[W]`, `[s]` are units, not links, and stay unescaped.
+        #[allow(rustdoc::broken_intra_doc_links)]
         pub struct $name {
             $( $(#[doc = $doc])+ pub $field: $ty, )*
         }

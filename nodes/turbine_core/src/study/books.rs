@@ -21,13 +21,13 @@ pub struct SampleRecord {
     pub valid: bool,
     /// Regime of a valid sample.
     pub regime: Option<Regime>,
-    /// ∫ −ω_M m_M dt over the sample [J].
+    /// ∫ −ω_M m_M dt over the sample \[J\].
     pub energy_j: f64,
     /// γ of the plant.
     pub gamma: f64,
     /// Control periods integrated (dynamic method).
     pub control_steps: u64,
-    /// Simulated time skipped by fast-forward [s].
+    /// Simulated time skipped by fast-forward \[s\].
     pub fast_forwarded_s: f64,
     /// Whether the loop had settled at the end of the sample.
     pub settled: bool,

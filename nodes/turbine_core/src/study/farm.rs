@@ -11,11 +11,11 @@ use super::report::GammaResult;
 pub struct FarmTotals {
     /// Number of turbines.
     pub turbines: usize,
-    /// Energy of all turbines [Wh].
+    /// Energy of all turbines \[Wh\].
     pub energy_wh: f64,
     /// Their earnings at the tariff [€].
     pub earnings_eur: f64,
-    /// Energy they lost against ideal torque control [Wh] (negative: a gain).
+    /// Energy they lost against ideal torque control \[Wh\] (negative: a gain).
     pub loss_wh: f64,
     /// The loss in % of the farm's energy under ideal control.
     pub loss_pct: f64,

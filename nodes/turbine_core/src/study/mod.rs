@@ -68,7 +68,7 @@ pub enum StudyError {
 pub struct DynamicStats {
     /// Controller steps integrated.
     pub control_steps: u64,
-    /// Simulated time skipped by fast-forward [s].
+    /// Simulated time skipped by fast-forward \[s\].
     pub fast_forwarded_s: f64,
     /// Valid samples that ended before the loop settled.
     pub unsettled_samples: u64,
@@ -81,14 +81,14 @@ pub struct DynamicStats {
 pub struct GammaRun {
     /// γ and its regime-II operating point.
     pub operating_point: OperatingPoint,
-    /// Energy per regime I–IV [Wh].
+    /// Energy per regime I–IV \[Wh\].
     pub energy_by_regime_wh: [f64; 4],
     /// Counters, for the dynamic method.
     pub dynamic: Option<DynamicStats>,
 }
 
 impl GammaRun {
-    /// Total energy [Wh].
+    /// Total energy \[Wh\].
     pub fn energy_wh(&self) -> f64 {
         self.energy_by_regime_wh.iter().sum()
     }
@@ -97,7 +97,7 @@ impl GammaRun {
 /// Settings of the dynamic loop, from the parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopSettings {
-    /// T_s [s].
+    /// T_s \[s\].
     pub control_period: f64,
     /// Whether a settled loop skips to the next wind change.
     pub fast_forward: bool,
@@ -132,7 +132,7 @@ pub struct SampleRun {
 }
 
 impl SampleRun {
-    /// Starts a sample of constant (10-min mean) wind `wind` lasting `duration` [s].
+    /// Starts a sample of constant (10-min mean) wind `wind` lasting `duration` \[s\].
     pub fn new(wind: f64, duration: f64, settings: LoopSettings) -> Self {
         SampleRun {
             wind,
@@ -146,7 +146,7 @@ impl SampleRun {
         }
     }
 
-    /// A sample already booked whole, at `energy_j` [J] (the steady-state method).
+    /// A sample already booked whole, at `energy_j` \[J\] (the steady-state method).
     pub fn finished_at(wind: f64, duration: f64, energy_j: f64, settings: LoopSettings) -> Self {
         SampleRun {
             elapsed: duration,
@@ -161,7 +161,7 @@ impl SampleRun {
         self.elapsed >= self.duration
     }
 
-    /// Simulated time into the sample [s].
+    /// Simulated time into the sample \[s\].
     pub fn elapsed(&self) -> f64 {
         self.elapsed
     }
@@ -184,7 +184,7 @@ impl SampleRun {
         );
     }
 
-    /// The length of the next control period [s] (shorter at the end of the sample).
+    /// The length of the next control period \[s\] (shorter at the end of the sample).
     pub fn next_period(&self) -> f64 {
         self.settings
             .control_period
@@ -240,7 +240,7 @@ impl SampleRun {
         out
     }
 
-    /// Energy of the sample so far [J].
+    /// Energy of the sample so far \[J\].
     pub fn energy_j(&self) -> f64 {
         self.energy_j
     }
@@ -250,7 +250,7 @@ impl SampleRun {
         self.steps
     }
 
-    /// Time skipped by fast-forward [s].
+    /// Time skipped by fast-forward \[s\].
     pub fn skipped_s(&self) -> f64 {
         self.skipped_s
     }

@@ -140,7 +140,7 @@ pub fn default_missing_tokens() -> Vec<String> {
 /// One row of a series.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
-    /// Start of the averaging interval, Unix time [ms].
+    /// Start of the averaging interval, Unix time \[ms\].
     pub time_ms: i64,
     /// The value, `None` when missing.
     pub value: Option<f64>,
@@ -172,7 +172,7 @@ pub struct Series {
     pub value_column: String,
     /// The rows, in time order.
     pub samples: Vec<Sample>,
-    /// The regular step [s]: the most common time difference. Each valid sample lasts this long.
+    /// The regular step \[s\]: the most common time difference. Each valid sample lasts this long.
     pub step_s: f64,
     /// Rows whose value was missing (including invalid ones counted as missing).
     pub missing: usize,

@@ -1,6 +1,6 @@
 //! What a participant may publish and subscribe ([`Grant`]), in the DDS topic names its
 //! permissions document lists. Plain data: every build has it (the launcher checks enclaves
-//! with it); [`super::keystore`] writes it into signed permissions.
+//! with it); `super::keystore` (the `security` feature) writes it into signed permissions.
 
 /// What a participant may publish and subscribe: DDS topic names or glob patterns
 /// (`rt/*/torque_command`; `*` also matches `/`, as RustDDS's and the spec's fnmatch do).

@@ -1,7 +1,7 @@
 //! DDS Security as ROS 2 (SROS2) configures it: the environment ([`SecurityEnv`]), which enclave
-//! of a keystore a participant uses ([`SecurityEnv::enclave_dir`]), and the keystore itself
-//! ([`keystore`]: `turbine security create-keystore` / `create-enclave`, for users without
-//! `ros2 security`).
+//! of a keystore a participant uses (`SecurityEnv::enclave_dir`), and the keystore itself
+//! (`keystore`, with the `security` feature: `turbine security create-keystore` /
+//! `create-enclave`, for users without `ros2 security`).
 //!
 //! As rcl reads it: `ROS_SECURITY_ENABLE=true` turns security on; `ROS_SECURITY_STRATEGY`
 //! `Enforce` makes a participant without a complete enclave refuse to start, `Permissive` (the

@@ -41,7 +41,7 @@ pub struct WindInput {
     pub sequence: u64,
     /// Simulated time at the start of the sample [Unix s].
     pub time: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub duration: f64,
     /// False for a missing value.
     pub valid: bool,
@@ -78,9 +78,9 @@ pub struct StateOut {
     pub torque_setpoint: f64,
     /// The pitch request of that period.
     pub pitch_mode: PitchMode,
-    /// −ω_M m_M [W].
+    /// −ω_M m_M \[W\].
     pub power: f64,
-    /// The power meter's reading [W].
+    /// The power meter's reading \[W\].
     pub measured_power: f64,
 }
 
@@ -94,7 +94,7 @@ pub struct SettledSample {
     pub generator_speed: f64,
     /// The reference of the settled law [N m].
     pub torque_setpoint: f64,
-    /// The power meter's reading [W].
+    /// The power meter's reading \[W\].
     pub measured_power: f64,
 }
 
@@ -111,7 +111,7 @@ pub struct PeriodReading {
     pub generator_speed: f64,
     /// The anemometer's reading [m/s].
     pub measured_wind_speed: f64,
-    /// The power meter's reading [W].
+    /// The power meter's reading \[W\].
     pub measured_power: f64,
 }
 
@@ -126,13 +126,13 @@ pub struct EnergyOut {
     pub valid: bool,
     /// The regime of the last command (None: missing).
     pub regime: Option<Regime>,
-    /// ∫ −ω_M m_M dt [J].
+    /// ∫ −ω_M m_M dt \[J\].
     pub energy_j: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub duration: f64,
     /// Control periods integrated (0 in steady-state).
     pub control_steps: u64,
-    /// Simulated time skipped by fast-forward [s].
+    /// Simulated time skipped by fast-forward \[s\].
     pub fast_forwarded_s: f64,
     /// Whether the loop had settled at the end.
     pub settled: bool,

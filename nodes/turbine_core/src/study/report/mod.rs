@@ -12,7 +12,7 @@ use crate::study::books::MonitorResult;
 use crate::study::{DynamicStats, GammaRun, Method, Study, run_gamma};
 use crate::wind::Series;
 
-/// Energy per regime [Wh].
+/// Energy per regime \[Wh\].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ByRegime {
     /// Regime I.
@@ -40,7 +40,7 @@ impl From<[f64; 4]> for ByRegime {
     }
 }
 
-/// Loss per regime where γ acts [Wh].
+/// Loss per regime where γ acts \[Wh\].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LossByRegime {
     /// Regime II: c*_P,γ below c*_P,opt.
@@ -62,7 +62,7 @@ pub struct WindInfo {
     pub valid: u64,
     /// Rows without (missing, or invalid counted as missing).
     pub missing: u64,
-    /// Duration of each sample [s].
+    /// Duration of each sample \[s\].
     pub step_s: f64,
     /// Invalid values counted as missing.
     #[serde(default)]
@@ -123,7 +123,7 @@ pub struct TurbineInfo {
     pub cp_opt: f64,
     /// β_opt [°].
     pub beta_opt_deg: f64,
-    /// p_T,nom [W].
+    /// p_T,nom \[W\].
     pub p_nom_w: f64,
     /// ω_M,nom [rad/s].
     pub omega_nom_rad_s: f64,
@@ -133,7 +133,7 @@ pub struct TurbineInfo {
     pub k_opt: f64,
     /// Largest γ with a stable regime-II equilibrium.
     pub gamma_max: f64,
-    /// r_T [m].
+    /// r_T \[m\].
     pub rotor_radius_m: f64,
     /// ρ [kg/m³].
     pub air_density_kg_m3: f64,
@@ -189,17 +189,17 @@ pub struct GammaResult {
     pub cp_star: f64,
     /// λ*_γ.
     pub lambda_star: f64,
-    /// Total energy [Wh].
+    /// Total energy \[Wh\].
     pub energy_wh: f64,
-    /// Energy per regime [Wh].
+    /// Energy per regime \[Wh\].
     pub energy_by_regime_wh: ByRegime,
     /// Earnings at the tariff [€].
     pub earnings_eur: f64,
-    /// Energy lost against γ = 1 [Wh] (negative: a gain).
+    /// Energy lost against γ = 1 \[Wh\] (negative: a gain).
     pub loss_wh: f64,
     /// Loss in % of the γ = 1 energy.
     pub loss_pct: f64,
-    /// Loss per regime [Wh].
+    /// Loss per regime \[Wh\].
     pub loss_by_regime_wh: LossByRegime,
     /// What the torque monitor found, when it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -256,11 +256,11 @@ impl MonitorReport {
 /// What the compensation won back for one turbine.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CompensationReport {
-    /// Energy with compensation [Wh].
+    /// Energy with compensation \[Wh\].
     pub energy_wh: f64,
     /// Earnings with compensation [€].
     pub earnings_eur: f64,
-    /// Energy still lost against ideal control [Wh].
+    /// Energy still lost against ideal control \[Wh\].
     pub residual_loss_wh: f64,
     /// That loss in % of the ideal energy.
     pub residual_loss_pct: f64,
@@ -296,13 +296,13 @@ pub struct ScenarioInfo {
 pub struct DynamicComparison {
     /// γ.
     pub gamma: f64,
-    /// Steady-state energy [Wh].
+    /// Steady-state energy \[Wh\].
     pub steady_state_wh: f64,
-    /// Dynamic energy [Wh].
+    /// Dynamic energy \[Wh\].
     pub dynamic_wh: f64,
     /// (dynamic − steady) / steady [%].
     pub difference_pct: f64,
-    /// dynamic − steady per regime [Wh].
+    /// dynamic − steady per regime \[Wh\].
     pub difference_by_regime_wh: ByRegime,
     /// Loop counters.
     pub stats: DynamicStats,
@@ -319,16 +319,16 @@ pub struct MeasuredComparison {
     pub unit_to_w: f64,
     /// Rows with a value.
     pub valid: u64,
-    /// Measured net energy over its valid rows [Wh] (consumption while idle subtracted).
+    /// Measured net energy over its valid rows \[Wh\] (consumption while idle subtracted).
     pub measured_energy_wh: f64,
-    /// Measured exported energy over its valid rows [Wh]: positive power only, as SCADA energy
+    /// Measured exported energy over its valid rows \[Wh\]: positive power only, as SCADA energy
     /// counters report production (the model has no idle consumption).
     pub measured_export_wh: f64,
     /// Samples with both a wind and a power value.
     pub common_samples: u64,
-    /// Measured exported energy on those [Wh].
+    /// Measured exported energy on those \[Wh\].
     pub measured_common_wh: f64,
-    /// Model energy (γ = 1, this method's steady state) on those [Wh].
+    /// Model energy (γ = 1, this method's steady state) on those \[Wh\].
     pub model_common_wh: f64,
     /// model / measured export on the common samples.
     pub model_over_measured: f64,
@@ -347,7 +347,7 @@ pub struct Execution {
     pub turbines: Vec<String>,
     /// Where the γ = 1 reference came from: `graph` (a turbine of the run) or `in-process`.
     pub reference: String,
-    /// Wall-clock duration of the run [s].
+    /// Wall-clock duration of the run \[s\].
     pub wall_s: f64,
     /// Paced dynamic runs: the fraction of the valid samples' simulated time the plant
     /// integrated (a sample ends when the next one arrives; below 1 when the plant could not keep
