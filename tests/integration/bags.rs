@@ -33,8 +33,8 @@ fn record_study(
         .arg(format!("wind:={}", wind.display()))
         .arg(format!("report:={}", report.display()))
         .arg(format!("record:={}", dir.join("bag").display()))
-        // The recorder does not take the monitor's topics yet: the bag's report has no monitor
-        // section to compare.
+        // Without the monitors (one generator state per sample; the monitored study is
+        // `a_study_recorded_with_its_monitors_…`), unless `extra` says otherwise.
         .arg("monitor:=false")
         .args(extra)
         .arg("--quiet")
@@ -106,9 +106,10 @@ fn recorded_count(output: &str, topic: &str) -> u64 {
 /// With the monitors the plants also publish each sample's settled state, after the starting
 /// states of the samples already waiting: the recorder's acknowledgements must release the
 /// states in the order they were published, or a plant's window fills and the study stalls
-/// (it did, within the first 100–2 900 samples of every full-year run).
+/// (it did, within the first 100–2 900 samples of every full-year run). The bag keeps each
+/// monitor's summaries, and the report from the bag has the live report's monitor sections.
 #[test]
-fn a_study_recorded_with_its_monitors_keeps_every_state_and_does_not_stall() {
+fn a_study_recorded_with_its_monitors_keeps_every_state_and_its_monitor_findings() {
     let dir = tempfile::tempdir().unwrap();
     let rows = 4464;
     let (live, out) = record_study(
@@ -136,7 +137,20 @@ fn a_study_recorded_with_its_monitors_keeps_every_state_and_does_not_stall() {
             recorded_count(&out, &format!("{ns}/sample_energy")),
             rows as u64
         );
+        assert_eq!(
+            recorded_count(&out, &format!("{ns}/monitor_sample")),
+            rows as u64
+        );
     }
+    let from_bag = report_of(&dir.path().join("bag"), &[]);
+    assert_same_study(&live, &from_bag);
+    for (l, b) in results.iter().zip(from_bag["results"].as_array().unwrap()) {
+        assert_eq!(l["gamma"], b["gamma"]);
+        assert_eq!(l["monitor"], b["monitor"], "γ {}", l["gamma"]);
+    }
+    // The γ = 0.7 turbine's monitor raised its alarm; the bag's report says so too.
+    let alarms = &from_bag["results"][3]["monitor"]["alarms"];
+    assert!(!alarms.as_array().unwrap().is_empty(), "{alarms}");
 }
 
 #[test]

@@ -6,14 +6,19 @@ use std::collections::BTreeMap;
 use std::io::Write;
 
 use turbine_core::model::regime::Regime;
+use turbine_core::monitor::{Alarm, AlarmLevel, Estimate};
 use turbine_core::params::file::ParamsFile;
 use turbine_core::study::Method;
-use turbine_core::study::books::{SampleRecord, TurbineBooks, study_of_books};
+use turbine_core::study::books::{
+    MonitorBooks, MonitorResult, SampleRecord, SampleTruth, TurbineBooks, study_of_books,
+};
+use turbine_core::study::closed_loop::attach;
+use turbine_core::study::graph::SampleSummary;
 use turbine_core::study::report::{Execution, Report};
 use turbine_core::wind::{Sample, Series, format_time};
 use turbine_core::{Turbine, TurbineParams};
 use turbine_interfaces::cdr::from_cdr;
-use turbine_interfaces::{RosMessage, SampleEnergy, WindSample};
+use turbine_interfaces::{MonitorSample, RosMessage, SampleEnergy, WindSample};
 
 use crate::{Bag, BagError};
 
@@ -48,6 +53,9 @@ pub struct RecordedTurbine {
     pub topic: String,
     /// Its messages in the order received.
     pub samples: Vec<SampleEnergy>,
+    /// The torque monitor's per-sample summaries (`monitor_sample` in the same namespace), in
+    /// the order received; empty when the study ran without a monitor or they were not recorded.
+    pub monitor: Vec<MonitorSample>,
 }
 
 /// The study a bag recorded.
@@ -174,8 +182,22 @@ impl RecordedRun {
                     name: ns.to_string(),
                     topic: t.name.clone(),
                     samples: Vec::new(),
+                    monitor: Vec::new(),
                 },
             );
+        }
+        // Each turbine's monitor topic, by name: the energy topic it belongs to.
+        let monitor_type = MonitorSample::full_name();
+        let mut monitor_of: BTreeMap<String, String> = BTreeMap::new();
+        for t in bag.topics_of_type(&monitor_type) {
+            let energy = match t.name.rsplit_once('/') {
+                Some((ns, _)) => format!("{ns}/sample_energy"),
+                None => continue,
+            };
+            if turbines.contains_key(&energy) {
+                check_schema::<MonitorSample>(bag, &t.name)?;
+                monitor_of.insert(t.name.clone(), energy);
+            }
         }
         if turbines.is_empty() {
             return Err(run_err(format!(
@@ -200,6 +222,11 @@ impl RecordedRun {
                 let index = t.samples.len();
                 t.samples.push(
                     from_cdr::<SampleEnergy>(m.data, &energy_type).map_err(decode_err(index))?,
+                );
+            } else if let Some(t) = monitor_of.get(m.topic).and_then(|e| turbines.get_mut(e)) {
+                let index = t.monitor.len();
+                t.monitor.push(
+                    from_cdr::<MonitorSample>(m.data, &monitor_type).map_err(decode_err(index))?,
                 );
             }
             Ok(())
@@ -309,8 +336,52 @@ impl RecordedRun {
             .collect()
     }
 
+    /// Every turbine's monitor findings, as the live accountant booked them (each sample's
+    /// summary against its energy message's truth); `None` without recorded monitor samples.
+    pub fn monitors(&self) -> Result<Option<Vec<Option<MonitorResult>>>, BagError> {
+        if self.turbines.iter().all(|t| t.monitor.is_empty()) {
+            return Ok(None);
+        }
+        let results = self
+            .turbines
+            .iter()
+            .map(|t| {
+                if t.monitor.is_empty() {
+                    return Ok(None);
+                }
+                if t.monitor.len() != t.samples.len() {
+                    return Err(BagError::Run {
+                        path: self.bag.clone(),
+                        what: format!(
+                            "{}: {} monitor samples for {} sample energies",
+                            t.name,
+                            t.monitor.len(),
+                            t.samples.len()
+                        ),
+                    });
+                }
+                let mut books = MonitorBooks::with_capacity(t.samples.len());
+                for (e, m) in t.samples.iter().zip(&t.monitor) {
+                    if e.sequence != m.sequence {
+                        return Err(BagError::Run {
+                            path: self.bag.clone(),
+                            what: format!(
+                                "{}: monitor sample {} recorded where {} was expected",
+                                t.name, m.sequence, e.sequence
+                            ),
+                        });
+                    }
+                    books.record(&truth_of(e), &monitor_summary(m));
+                }
+                Ok(Some(books.into_result()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Some(results))
+    }
+
     /// Table II recomputed from the recording (the `turbine study` JSON report; `execution`
-    /// says `transport: bag`).
+    /// says `transport: bag`), with each turbine's monitor section when the monitor's samples
+    /// were recorded.
     pub fn report(&self) -> Result<Report, BagError> {
         let run_err = |what: String| BagError::Run {
             path: self.bag.clone(),
@@ -333,6 +404,9 @@ impl RecordedRun {
             time_coverage: 1.0,
             undecodable: Vec::new(),
         });
+        if let Some(monitors) = self.monitors()? {
+            attach(&mut report, &turbine, &study, &monitors, None);
+        }
         Ok(report)
     }
 
@@ -406,6 +480,50 @@ impl RecordedRun {
         }
         w.flush()?;
         Ok(())
+    }
+}
+
+/// What the monitor's books take of a `SampleEnergy` message: the sample's true torque factor
+/// (the live energy accountant and the analysis of a bag alike).
+pub fn truth_of(s: &SampleEnergy) -> SampleTruth {
+    SampleTruth {
+        sequence: s.sequence,
+        end_time: s.header.stamp.as_secs_f64(),
+        valid: s.valid,
+        torque_factor: s.torque_factor,
+    }
+}
+
+/// A `MonitorSample` message as the monitor's books take it (the live accountant and
+/// `turbine report` alike).
+pub fn monitor_summary(m: &MonitorSample) -> SampleSummary {
+    let level = |code: u8| match code {
+        0 => AlarmLevel::Ok,
+        1 => AlarmLevel::Warn,
+        2 => AlarmLevel::Error,
+        _ => AlarmLevel::Stale,
+    };
+    SampleSummary {
+        sequence: m.sequence,
+        estimate: Estimate {
+            gamma_hat: m.gamma_hat,
+            gamma_std: m.gamma_std,
+            statistic: 0.0,
+            level: level(m.alarm),
+            used: m.updates > 0,
+        },
+        updates: m.updates,
+        alarms: m
+            .alarm_times
+            .iter()
+            .zip(&m.alarm_levels)
+            .zip(&m.alarm_gamma_hats)
+            .map(|((&at, &l), &gamma_hat)| Alarm {
+                at,
+                level: level(l),
+                gamma_hat,
+            })
+            .collect(),
     }
 }
 

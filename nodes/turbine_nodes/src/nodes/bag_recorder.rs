@@ -34,7 +34,8 @@ parameter_struct! {
         /// The bag directory to create (must not exist or be empty).
         output: String = String::new(),
         /// Topics to record; empty: the study's topics of `turbines` (wind, clock, progress and
-        /// each turbine's generator_state, torque_command, sample_energy, energy).
+        /// each turbine's generator_state, torque_command, sample_energy, energy, and with
+        /// `monitor` its monitor_sample).
         topics: Vec<String> = Vec::new(),
         /// Record every topic of a known type that appears (the study's and any other).
         all: bool = false,
@@ -98,7 +99,11 @@ impl Sequenced for TorqueCommand {
 }
 impl Sequenced for Clock {}
 impl Sequenced for GammaEstimate {}
-impl Sequenced for MonitorSample {}
+impl Sequenced for MonitorSample {
+    fn position(&self) -> Option<(u64, u32)> {
+        Some((self.sequence, 0))
+    }
+}
 impl Sequenced for DiagnosticArray {}
 impl Sequenced for Header {}
 impl Sequenced for Time {}
@@ -306,6 +311,15 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 data_qos(10),
             ),
         ]);
+        // The torque monitor's summary of each sample: what `turbine report` rebuilds the
+        // report's monitor section from.
+        if study.monitor {
+            study_topics.push((
+                in_turbine(ns, topics::MONITOR_SAMPLE),
+                MonitorSample::full_name(),
+                energy_qos(),
+            ));
+        }
     }
     let wanted: Vec<(String, String, QosProfile)> = if settings.topics.is_empty() {
         study_topics.clone()
@@ -377,7 +391,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             last: None,
             stepped,
             per_sample: type_name == WindSample::full_name()
-                || type_name == SampleEnergy::full_name(),
+                || type_name == SampleEnergy::full_name()
+                || type_name == MonitorSample::full_name(),
             plant,
         });
         Ok(())

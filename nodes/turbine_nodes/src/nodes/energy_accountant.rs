@@ -13,8 +13,8 @@ use crate::{
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use futures::stream::select_all;
-use turbine_bag::recorded::record_of;
-use turbine_core::monitor::{Alarm, AlarmLevel, Estimate, MonitorParams};
+use turbine_bag::recorded::{monitor_summary, record_of, truth_of};
+use turbine_core::monitor::MonitorParams;
 use turbine_core::parameter_struct;
 use turbine_core::study::Method;
 use turbine_core::study::books::{MonitorBooks, SampleTruth, TurbineBooks, study_of_books};
@@ -94,38 +94,6 @@ impl Books {
             self.summaries.pop_front();
         }
         Ok(())
-    }
-}
-
-/// A monitor sample message as the books take it.
-fn summary_of(m: &MonitorSample) -> SampleSummary {
-    let level = |code: u8| match code {
-        0 => AlarmLevel::Ok,
-        1 => AlarmLevel::Warn,
-        2 => AlarmLevel::Error,
-        _ => AlarmLevel::Stale,
-    };
-    SampleSummary {
-        sequence: m.sequence,
-        estimate: Estimate {
-            gamma_hat: m.gamma_hat,
-            gamma_std: m.gamma_std,
-            statistic: 0.0,
-            level: level(m.alarm),
-            used: m.updates > 0,
-        },
-        updates: m.updates,
-        alarms: m
-            .alarm_times
-            .iter()
-            .zip(&m.alarm_levels)
-            .zip(&m.alarm_gamma_hats)
-            .map(|((&at, &l), &gamma_hat)| Alarm {
-                at,
-                level: level(l),
-                gamma_hat,
-            })
-            .collect(),
     }
 }
 
@@ -345,12 +313,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     let b = &mut books[i];
                     b.books.record(&record_of(&se))?;
                     if study.monitor {
-                        b.truths.push_back(SampleTruth {
-                            sequence: se.sequence,
-                            end_time: se.header.stamp.as_secs_f64(),
-                            valid: se.valid,
-                            torque_factor: se.torque_factor,
-                        });
+                        b.truths.push_back(truth_of(&se));
                     }
                     let n = b.books.ledger().samples();
                     if n % settings.energy_every as u64 == 0 || n == total {
@@ -361,7 +324,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 }
                 Arrival::Monitor(ms) => {
                     let b = &mut books[i];
-                    b.summaries.push_back(summary_of(&ms));
+                    b.summaries.push_back(monitor_summary(&ms));
                     b
                 }
             };
