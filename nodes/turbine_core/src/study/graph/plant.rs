@@ -25,6 +25,21 @@ struct Active {
     torque_periods: u32,
 }
 
+impl Active {
+    /// Sample `w` begins at `start`.
+    fn new(w: &WindInput, start: PlantState, settings: LoopSettings) -> Self {
+        Active {
+            wind: *w,
+            run: SampleRun::new(w.true_speed, w.duration, settings),
+            step: 0,
+            regime: None,
+            start,
+            torque_factor_sum: 0.0,
+            torque_periods: 0,
+        }
+    }
+}
+
 /// The generator plant of one turbine: the drive train with γ and the scenario's faults
 /// (torque, sensors, power meter, command channel), the turbulent wind at the rotor.
 #[derive(Debug)]
@@ -143,6 +158,17 @@ impl PlantCore {
         self.start_inner(w, Some(winds))
     }
 
+    /// A whole sample in one call needs the plant idle: no sample waiting for a command.
+    fn nothing_waiting(&self, w: &WindInput) -> Result<(), GraphError> {
+        match self.awaiting() {
+            Some(expected) => Err(GraphError::WrongCommand {
+                got: (w.sequence, 0),
+                expected,
+            }),
+            None => Ok(()),
+        }
+    }
+
     /// The scenario's fault models, at the first sample.
     #[inline]
     fn instantiate_faults(&mut self, w: &WindInput) {
@@ -228,15 +254,7 @@ impl PlantCore {
             (0.0, 0.0, PitchMode::Optimal)
         };
         self.carried = Some(state);
-        self.active.push_back(Active {
-            wind: *w,
-            run: SampleRun::new(w.true_speed, w.duration, self.settings),
-            step: 0,
-            regime: None,
-            start: state,
-            torque_factor_sum: 0.0,
-            torque_periods: 0,
-        });
+        self.active.push_back(Active::new(w, state, self.settings));
         Ok((state, commanded, torque))
     }
 
@@ -256,12 +274,7 @@ impl PlantCore {
         if self.method != Method::Dynamic {
             return Err(GraphError::NotDynamic("a whole sample in one call"));
         }
-        if let Some((sequence, step)) = self.awaiting() {
-            return Err(GraphError::WrongCommand {
-                got: (w.sequence, 0),
-                expected: (sequence, step),
-            });
-        }
+        self.nothing_waiting(w)?;
         self.instantiate_faults(w);
         if !w.valid {
             self.carried = None;
@@ -271,13 +284,7 @@ impl PlantCore {
         let (state, commanded, torque) = self.dynamic_start(w, winds)?;
         self.last_key = Some((w.sequence, 0));
         let r = self.readings(&state, torque.0, w.true_speed, w.time, true);
-        let mut cmd = answer(&PeriodReading {
-            time: w.time,
-            commanded,
-            generator_speed: r.speed,
-            measured_wind_speed: r.wind,
-            measured_power: r.power_meas,
-        });
+        let mut cmd = answer(&r.at(w.time, commanded));
         loop {
             match self.period_core(&cmd)? {
                 PeriodEnd::Finished(energy) => return Ok(energy),
@@ -290,13 +297,7 @@ impl PlantCore {
                 } => {
                     self.last_key = Some(key);
                     let r = self.readings(&state, torque.0, mean_wind, time, true);
-                    cmd = answer(&PeriodReading {
-                        time,
-                        commanded: true,
-                        generator_speed: r.speed,
-                        measured_wind_speed: r.wind,
-                        measured_power: r.power_meas,
-                    });
+                    cmd = answer(&r.at(time, true));
                 }
             }
         }
@@ -309,15 +310,7 @@ impl PlantCore {
         let key = (w.sequence, 0);
         let idle = (0.0, 0.0, PitchMode::Optimal);
         let out = self.state_out(key, w.time, false, key, &state, idle, w.true_speed, false);
-        let active = Active {
-            wind: *w,
-            run: SampleRun::new(w.true_speed, w.duration, self.settings),
-            step: 0,
-            regime: None,
-            start: state,
-            torque_factor_sum: 0.0,
-            torque_periods: 0,
-        };
+        let active = Active::new(w, state, self.settings);
         (out, active)
     }
 
@@ -336,12 +329,7 @@ impl PlantCore {
         if self.method != Method::SteadyState {
             return Err(GraphError::NotSteadyState("a whole sample in one call"));
         }
-        if let Some((sequence, step)) = self.awaiting() {
-            return Err(GraphError::WrongCommand {
-                got: (w.sequence, 0),
-                expected: (sequence, step),
-            });
-        }
+        self.nothing_waiting(w)?;
         self.instantiate_faults(w);
         if !w.valid {
             return Ok((None, self.missing(w)));
@@ -772,6 +760,20 @@ struct Readings {
     power: f64,
     /// The power meter's reading [W].
     power_meas: f64,
+}
+
+impl Readings {
+    /// What the controller and the monitor take of these readings at `time`.
+    #[inline(always)]
+    fn at(&self, time: f64, commanded: bool) -> PeriodReading {
+        PeriodReading {
+            time,
+            commanded,
+            generator_speed: self.speed,
+            measured_wind_speed: self.wind,
+            measured_power: self.power_meas,
+        }
+    }
 }
 
 /// A steady-state sample settled under its command.
