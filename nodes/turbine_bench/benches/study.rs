@@ -33,6 +33,26 @@ fn benches(c: &mut Criterion) {
         b.iter(|| run_study(&turbine, &wind, &GAMMAS, Method::Dynamic).unwrap())
     });
     group.finish();
+    // The lanes of the monitored runs below without the monitor (what `turbine study
+    // --no-monitor` runs with a fault scenario or turbulence): the monitor's share is the
+    // difference. (Without either, `--no-monitor` takes the paper's path above.)
+    let unmonitored = Extensions::default();
+    c.bench_function("steady-state year x 4 gamma, lanes without monitor", |b| {
+        b.iter(|| {
+            run_extended_study(&turbine, &wind, &GAMMAS, Method::SteadyState, &unmonitored).unwrap()
+        })
+    });
+    let mut group = c.benchmark_group("dynamic");
+    group.sample_size(10);
+    group.bench_function(
+        "dynamic year x 4 gamma (fast-forward), lanes without monitor",
+        |b| {
+            b.iter(|| {
+                run_extended_study(&turbine, &wind, &GAMMAS, Method::Dynamic, &unmonitored).unwrap()
+            })
+        },
+    );
+    group.finish();
     // The same with the torque monitor (the default of `turbine study` and the node set).
     let monitored = Extensions {
         monitor: Some(MonitorParams::default()),

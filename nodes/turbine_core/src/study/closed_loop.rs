@@ -10,7 +10,8 @@ use crate::model::turbine::Turbine;
 use crate::monitor::MonitorParams;
 use crate::study::books::{MonitorBooks, MonitorResult, SampleRecord, TurbineBooks};
 use crate::study::graph::{
-    ControllerCore, EnergyOut, GraphError, MonitorCore, PlantCore, SettledSample, WindInput,
+    ControllerCore, EnergyOut, GraphError, MonitorCore, PeriodReading, PlantCore, SettledSample,
+    WindInput,
 };
 use crate::study::report::{MonitorReport, Report, ScenarioInfo, compensation_result};
 use crate::study::{GammaRun, Method, Study, StudyError};
@@ -262,7 +263,8 @@ impl Lane {
 
     /// Dynamic: the plant's states and the controller's commands until the sample's time is
     /// up, the monitor taking each state (paired with the command sent for the period it ends)
-    /// before the controller answers it.
+    /// in the order published — before the controller answers it when the controller needs
+    /// its estimate (compensation), else one period later.
     fn dynamic_sample(
         &mut self,
         w: &WindInput,
@@ -276,27 +278,47 @@ impl Lane {
             &mut self.monitor,
             &mut self.last_sent,
         );
-        plant
+        let mut deferred: Option<(PeriodReading, f64)> = None;
+        let energy = plant
             .dynamic_sample(w, winds, |r| {
-                let mut gamma_hat = sample_gamma_hat;
-                if let Some(m) = monitor.as_mut() {
-                    if r.commanded {
-                        m.period_ended(r, *last_sent);
-                    }
-                    // Only the compensation needs the estimate at once.
-                    if compensates {
-                        gamma_hat = m.estimate().gamma_hat;
-                    }
-                }
                 let measured = Measurement {
                     wind_speed: r.measured_wind_speed,
                     generator_speed: r.generator_speed,
                 };
-                let (cmd, _) = controller.answer_measurement(&measured, gamma_hat);
+                let cmd = match monitor.as_mut() {
+                    // The compensation needs the estimate after this state at once.
+                    Some(m) if compensates => {
+                        if r.commanded {
+                            m.period_ended(r, *last_sent);
+                        }
+                        controller
+                            .answer_measurement(&measured, m.estimate().gamma_hat)
+                            .0
+                    }
+                    // Otherwise the monitor takes each state one period late: its update (a
+                    // chain of divisions from the state) then finds its inputs ready and runs
+                    // beside the next integration instead of holding up the controller's
+                    // answer (dynamic × 4 γ: +14 % → +9 % for the monitor; BENCHMARKS.md).
+                    Some(m) => {
+                        if let Some((prev, t)) = deferred.take() {
+                            m.period_ended(&prev, t);
+                        }
+                        let cmd = controller.answer_measurement(&measured, sample_gamma_hat).0;
+                        if r.commanded {
+                            deferred = Some((*r, *last_sent));
+                        }
+                        cmd
+                    }
+                    None => controller.answer_measurement(&measured, sample_gamma_hat).0,
+                };
                 *last_sent = cmd.torque_ref;
                 cmd
             })
-            .map_err(graph_error)
+            .map_err(graph_error)?;
+        if let (Some(m), Some((prev, t))) = (monitor.as_mut(), deferred) {
+            m.period_ended(&prev, t);
+        }
+        Ok(energy)
     }
 
     /// As [`Lane::sample`], keeping the first error and doing nothing after it.
