@@ -31,7 +31,6 @@ pub struct MonitorCore {
     paced: bool,
     latest: Option<f64>,
     updates: u32,
-    alarms_before: usize,
     last_time: Option<f64>,
 }
 
@@ -52,7 +51,6 @@ impl MonitorCore {
             paced: false,
             latest: None,
             updates: 0,
-            alarms_before: 0,
             last_time: None,
         })
     }
@@ -178,14 +176,9 @@ impl MonitorCore {
     /// the estimate after the sample, the measurements that updated it, the alarms raised.
     #[inline]
     pub fn close_sample(&mut self) -> (Estimate, u32, &[Alarm]) {
-        let from = self.alarms_before;
-        self.alarms_before = self.monitor.alarms().len();
         let updates = std::mem::take(&mut self.updates);
-        (
-            self.monitor.estimate(),
-            updates,
-            &self.monitor.alarms()[from..],
-        )
+        let estimate = self.monitor.estimate();
+        (estimate, updates, self.monitor.take_new_alarms())
     }
 
     /// The current estimate.
