@@ -5,6 +5,7 @@ pub mod books;
 pub mod closed_loop;
 pub mod farm;
 pub mod graph;
+mod lanes;
 pub mod report;
 
 use serde::{Deserialize, Serialize};
