@@ -64,12 +64,14 @@ impl RecorderGate {
         }
     }
 
-    /// Waits until one more state may be published; whether it had to wait.
+    /// Waits until one more state may be published. Having waited, it tells `peers` so: the
+    /// progress that came meanwhile is still unread.
     async fn admit(
         &mut self,
         published: &std::cell::RefCell<VecDeque<(u64, u32)>>,
         node: &RosNode,
-    ) -> Result<bool> {
+        peers: &mut ProgressWatch,
+    ) -> Result<()> {
         use futures::FutureExt;
         // Acknowledgements that have come meanwhile (a recorder may have joined).
         while let Some(m) = self.acks.next().now_or_never() {
@@ -100,7 +102,10 @@ impl RecorderGate {
                 p.pop_front();
             }
         }
-        Ok(waited)
+        if waited {
+            peers.held_up(tokio::time::Instant::now());
+        }
+        Ok(())
     }
 }
 
@@ -283,10 +288,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     bail!("wind sample {} arrived where {} was expected: a sample was lost or repeated (from {from})", w.sequence, expected_wind);
                 }
                 expected_wind += 1;
-                if gate.admit(&out.published, &node).await? {
-                    // Progress that came while it waited is still unread.
-                    peers.held_up(tokio::time::Instant::now());
-                }
+                gate.admit(&out.published, &node, &mut peers).await?;
                 let w = wind_input_of(&w);
                 match method {
                     // Samples are answered in order; the plant keeps those waiting.
@@ -308,10 +310,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             }
             c = cmds.next() => {
                 let (c, _) = c.context("command stream ended")?.map_err(|e| anyhow!("torque command: {e:?}"))?;
-                if gate.admit(&out.published, &node).await? {
-                    // Progress that came while it waited is still unread.
-                    peers.held_up(tokio::time::Instant::now());
-                }
+                gate.admit(&out.published, &node, &mut peers).await?;
                 let cmd = command_of(&c).ok_or_else(|| anyhow!("torque command {}/{} has unknown regime {} or pitch mode {}", c.sequence, c.step, c.regime, c.pitch_mode))?;
                 if paced_dynamic {
                     latest_cmd = Some(cmd);
@@ -324,10 +323,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 out.released(&mut core)?;
             }
             _ = timer.tick(), if paced_dynamic => {
-                if gate.admit(&out.published, &node).await? {
-                    // Progress that came while it waited is still unread.
-                    peers.held_up(tokio::time::Instant::now());
-                }
+                gate.admit(&out.published, &node, &mut peers).await?;
                 // Real communication delay: the last command received is applied.
                 let cmd = latest_cmd.unwrap_or(TorqueCommand {
                     regime: turbine_core::model::regime::Regime::I,
