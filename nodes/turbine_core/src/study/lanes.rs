@@ -286,17 +286,18 @@ impl Lane {
                     // chain of divisions from the state) then finds its inputs ready and runs
                     // beside the next integration instead of holding up the controller's
                     // answer (dynamic × 4 γ: +14 % → +9 % for the monitor; BENCHMARKS.md).
-                    Some(m) => {
-                        if let Some((prev, t)) = deferred.take() {
-                            m.period_ended(&prev, t);
-                        }
+                    monitor => {
                         let cmd = controller.answer_measurement(&measured, sample_gamma_hat).0;
-                        if r.commanded {
-                            deferred = Some((*r, *last_sent));
+                        if let Some(m) = monitor {
+                            if let Some((prev, t)) = deferred.take() {
+                                m.period_ended(&prev, t);
+                            }
+                            if r.commanded {
+                                deferred = Some((*r, *last_sent));
+                            }
                         }
                         cmd
                     }
-                    None => controller.answer_measurement(&measured, sample_gamma_hat).0,
                 };
                 *last_sent = cmd.torque_ref;
                 cmd
