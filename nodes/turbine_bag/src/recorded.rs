@@ -497,19 +497,13 @@ pub fn truth_of(s: &SampleEnergy) -> SampleTruth {
 /// A `MonitorSample` message as the monitor's books take it (the live accountant and
 /// `turbine report` alike).
 pub fn monitor_summary(m: &MonitorSample) -> SampleSummary {
-    let level = |code: u8| match code {
-        0 => AlarmLevel::Ok,
-        1 => AlarmLevel::Warn,
-        2 => AlarmLevel::Error,
-        _ => AlarmLevel::Stale,
-    };
     SampleSummary {
         sequence: m.sequence,
         estimate: Estimate {
             gamma_hat: m.gamma_hat,
             gamma_std: m.gamma_std,
             statistic: 0.0,
-            level: level(m.alarm),
+            level: AlarmLevel::from_code(m.alarm),
             used: m.updates > 0,
         },
         updates: m.updates,
@@ -520,7 +514,7 @@ pub fn monitor_summary(m: &MonitorSample) -> SampleSummary {
             .zip(&m.alarm_gamma_hats)
             .map(|((&at, &l), &gamma_hat)| Alarm {
                 at,
-                level: level(l),
+                level: AlarmLevel::from_code(l),
                 gamma_hat,
             })
             .collect(),

@@ -171,6 +171,16 @@ impl AlarmLevel {
         self as u8
     }
 
+    /// The level of a `diagnostic_msgs` byte ([`AlarmLevel::code`]); any other byte is STALE.
+    pub fn from_code(code: u8) -> Self {
+        match code {
+            0 => AlarmLevel::Ok,
+            1 => AlarmLevel::Warn,
+            2 => AlarmLevel::Error,
+            _ => AlarmLevel::Stale,
+        }
+    }
+
     /// `OK`, `WARN`, `ERROR`, `STALE`.
     pub fn name(self) -> &'static str {
         ["OK", "WARN", "ERROR", "STALE"][self as usize]

@@ -390,6 +390,8 @@ fn level_codes() {
     let all = [Ok, Warn, Error, Stale];
     assert_eq!(all.map(AlarmLevel::code), [0, 1, 2, 3]);
     assert_eq!(all.map(AlarmLevel::name), ["OK", "WARN", "ERROR", "STALE"]);
+    assert_eq!(all.map(|l| AlarmLevel::from_code(l.code())), all);
+    assert_eq!(AlarmLevel::from_code(200), Stale);
 }
 
 #[test]
