@@ -95,26 +95,38 @@ fn a_fleet_of_24_turbines_equals_the_in_process_study() {
 fn fleet_lists_that_are_no_fleet_are_named() {
     let dir = tempfile::tempdir().unwrap();
     let wind = head_of(WIND, 6, dir.path());
-    let run = |gammas: &str| {
-        let o = command("turbine")
-            .arg("launch")
+    // `turbines:=` starts the farm's side alone, so that the accountant's check of the whole
+    // list is what stops the launch (with the turbines, the plant of the turbine given `x`
+    // may refuse its `gamma` first and the launch stop the accountant before it says more).
+    let run = |gammas: &str, turbines: Option<&str>| {
+        let mut c = command("turbine");
+        c.arg("launch")
             .arg(launch_file("fleet.launch.yaml"))
             .arg(format!("gammas:={gammas}"))
             .arg(format!("wind:={}", wind.display()))
             .arg("--quiet")
-            .env("ROS_DOMAIN_ID", "179")
-            .output()
-            .unwrap();
+            .env("ROS_DOMAIN_ID", "179");
+        if let Some(t) = turbines {
+            c.arg(format!("turbines:={t}"));
+        }
+        let o = c.output().unwrap();
         assert!(!o.status.success(), "gammas:={gammas} ran");
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
-    let e = run("1.0,x");
+    let e = run("1.0,x", Some(""));
     assert!(
         e.contains("parameter `fleet`: γ number 2 is `x`: every γ must be a finite number > 0"),
         "{e}"
     );
-    let e = run("");
+    let e = run("", None);
     assert!(e.contains("parameter `fleet`: no γ given"), "{e}");
+    // The whole farm: whichever node refuses `x` first, the launch fails naming it.
+    let e = run("1.0,x", None);
+    assert!(
+        e.contains("parameter `fleet`: γ number 2 is `x`")
+            || e.contains("parameter `gamma` must be of type double, got string `'x'`"),
+        "{e}"
+    );
 }
 
 #[test]
