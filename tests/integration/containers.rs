@@ -1,7 +1,7 @@
 //! Composition: several nodes in one `turbine_container` process on one DDS participant. The
 //! paper study composed (6 processes) reports what it reports as 10 separate processes; a dead
 //! container stops the launch; composed nodes keep their own names and parameters in the graph;
-//! bad container input is refused. ROS domains 100–104.
+//! bad container input is refused. ROS domains 96, 97, 100 and 101.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -195,7 +195,7 @@ fn tool(domain: &str, args: &[&str]) -> std::process::Output {
 
 #[test]
 fn composed_nodes_have_their_own_names_and_parameters_in_the_graph() {
-    let domain = "102";
+    let domain = "96";
     // The paper study, paced (two minutes at most; stopped by SIGINT, the launcher then stops the
     // containers and nodes).
     let mut child = command("turbine")
@@ -296,7 +296,7 @@ fn bad_container_input_is_refused() {
     let container = |args: &[&str]| {
         command("turbine_container")
             .args(args)
-            .env("ROS_DOMAIN_ID", "103")
+            .env("ROS_DOMAIN_ID", "97")
             .output()
             .unwrap()
     };
@@ -363,7 +363,7 @@ fn bad_container_input_is_refused() {
     .unwrap();
     let o = command("turbine")
         .args(["launch", f.to_str().unwrap()])
-        .env("ROS_DOMAIN_ID", "103")
+        .env("ROS_DOMAIN_ID", "97")
         .output()
         .unwrap();
     assert_fails_with(

@@ -117,7 +117,7 @@ fn localhost_sends_not_one_packet_off_the_machine_and_subnet_does() {
             .arg(launch_file("turbine.launch.yaml"))
             .arg(format!("max_samples:={rows}"))
             .arg(format!("report:={}", report.display()))
-            .env("ROS_DOMAIN_ID", "161")
+            .env("ROS_DOMAIN_ID", "61")
             .env("ROS_AUTOMATIC_DISCOVERY_RANGE", range)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -142,7 +142,7 @@ fn bad_discovery_settings_are_named_by_nodes_tools_and_launch() {
     let with = |var: &str, value: &str, program: &str, args: &[&str]| {
         let o = command(program)
             .args(args)
-            .env("ROS_DOMAIN_ID", "162")
+            .env("ROS_DOMAIN_ID", "62")
             .env(var, value)
             .output()
             .unwrap();
@@ -185,7 +185,7 @@ fn bad_discovery_settings_are_named_by_nodes_tools_and_launch() {
     // OFF: one lone node may run, several processes can never meet.
     let o = command("turbine")
         .args(["launch", launch])
-        .env("ROS_DOMAIN_ID", "162")
+        .env("ROS_DOMAIN_ID", "62")
         .env(range, "OFF")
         .output()
         .unwrap();

@@ -285,7 +285,7 @@ fn faults_and_compensation_over_dds_equal_in_process_dynamic() {
     let day = 144;
     let r = crate::nodes::launch(
         "turbine.launch.yaml",
-        150,
+        52,
         &[
             format!("max_samples:={day}"),
             "gamma:=0.9".into(),
@@ -319,7 +319,7 @@ fn faults_and_compensation_over_dds_equal_in_process_steady_state_paper_study() 
     let month = crate::nodes::MONTH;
     let r = crate::nodes::launch(
         "paper_study.launch.yaml",
-        151,
+        53,
         &[
             format!("max_samples:={month}"),
             format!("faults:={faults}"),
@@ -341,7 +341,7 @@ fn faults_and_compensation_over_dds_equal_in_process_steady_state_paper_study() 
 fn diagnostics_are_decoded_by_cyclone_from_the_standard_definition() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
-    let domain = 152;
+    let domain = 54;
     let script = turbine_tests::workspace_root()
         .join("tests")
         .join("interop")

@@ -1,7 +1,7 @@
 //! Fleets: `launch_configs/fleet.launch.yaml gammas:=…` — one turbine (a container of controller
 //! and plant) per γ, one wind replay, one accountant — against `turbine study --gamma` with the
 //! same list, past the dozen participants RustDDS finds over loopback without multicast.
-//! ROS domains 176 and 179.
+//! ROS domains 46, 49 and 51.
 
 use std::process::Stdio;
 use std::time::Duration;
@@ -32,7 +32,7 @@ fn a_fleet_of_24_turbines_equals_the_in_process_study() {
             .arg(format!("wind:={}", wind.display()))
             .arg(format!("report:={}", report.display()))
             .arg("--quiet")
-            .env("ROS_DOMAIN_ID", "176")
+            .env("ROS_DOMAIN_ID", "46")
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -105,7 +105,7 @@ fn fleet_lists_that_are_no_fleet_are_named() {
             .arg(format!("gammas:={gammas}"))
             .arg(format!("wind:={}", wind.display()))
             .arg("--quiet")
-            .env("ROS_DOMAIN_ID", "179");
+            .env("ROS_DOMAIN_ID", "49");
         if let Some(t) = turbines {
             c.arg(format!("turbines:={t}"));
         }
@@ -141,7 +141,7 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
             .args(["-p", "stall_timeout:=2.0", "-p", "monitor:=false"])
             .arg("-p")
             .arg(format!("wind_file:={}", wind.display()))
-            .env("ROS_DOMAIN_ID", "180")
+            .env("ROS_DOMAIN_ID", "51")
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
@@ -161,7 +161,7 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
     // A bad timeout is named.
     let o = command("energy_accountant")
         .args(["--ros-args", "-p", "stall_timeout:=-1.0"])
-        .env("ROS_DOMAIN_ID", "180")
+        .env("ROS_DOMAIN_ID", "51")
         .output()
         .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
@@ -173,7 +173,7 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
     for node in ["energy_accountant", "wind_replay", "generator_plant"] {
         let o = command(node)
             .args(["--ros-args", "-p", "peer_timeout:=-1.0"])
-            .env("ROS_DOMAIN_ID", "180")
+            .env("ROS_DOMAIN_ID", "51")
             .output()
             .unwrap();
         let e = String::from_utf8_lossy(&o.stderr);

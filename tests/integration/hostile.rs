@@ -18,7 +18,7 @@ use crate::nodes::{check_execution, in_process, launch};
 
 #[test]
 fn a_lockstep_study_shrugs_off_undecodable_samples_at_50_hz() {
-    const DOMAIN: u16 = 164;
+    const DOMAIN: u16 = 64;
     let _peer = CyclonePeer::start(
         &DOMAIN.to_string(),
         &[
@@ -79,7 +79,7 @@ fn a_lockstep_study_shrugs_off_undecodable_samples_at_50_hz() {
 
 #[test]
 fn a_foreign_node_breaking_the_wind_sequence_fails_the_study_naming_it() {
-    const DOMAIN: u16 = 165;
+    const DOMAIN: u16 = 65;
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report.json");
     let study = command("turbine")

@@ -75,7 +75,7 @@ fn a_fleet_on_three_hosts_equals_the_in_process_study() {
         format!("max_samples:={rows}"),
     ];
     let farm = [format!("report:={}", report.display())];
-    let mut hosts = split_fleet(&lan, 181, &common, &farm, dir.path());
+    let mut hosts = split_fleet(&lan, 55, &common, &farm, dir.path());
     for (i, (child, log)) in hosts.iter_mut().enumerate() {
         let status = wait_timeout(&mut child.0, Duration::from_secs(180));
         assert!(
@@ -102,7 +102,7 @@ fn cutting_a_hosts_link_fails_the_others_within_10_s_naming_what_was_lost() {
     let Some(lan) = Lan::new("cut", 3) else {
         return;
     };
-    let domain = 182;
+    let domain = 56;
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("farm.json");
     // Long enough that the cut comes mid-run: the dynamic method, lockstep, three turbines.

@@ -2,7 +2,7 @@
 //! study stop every node within 2 s and close a bag that `rosbags` and `mcap` read, holding what
 //! was received, which `turbine report` names as an interrupted study; SIGKILL of the recorder
 //! leaves a bag that `turbine bag reindex` makes readable again; SIGKILL of the launcher takes
-//! its nodes with it. ROS domains 171–174.
+//! its nodes with it. ROS domains 41–44.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -148,7 +148,7 @@ fn paced_study(wind: &Path, domain: u32, tmp: &Path, extra: &[String]) -> Comman
 fn signals_to_turbine_launch_stop_every_node_and_close_a_readable_bag() {
     let dir = tempfile::tempdir().unwrap();
     let wind = head_of(WIND, MONTH, dir.path());
-    for (signal, domain) in [("INT", 171), ("TERM", 172), ("KILL", 174)] {
+    for (signal, domain) in [("INT", 41), ("TERM", 42), ("KILL", 44)] {
         let tmp = dir.path().join(format!("tmp_{signal}"));
         std::fs::create_dir(&tmp).unwrap();
         let bag = dir.path().join(format!("bag_{signal}"));
@@ -205,7 +205,7 @@ fn signals_to_turbine_launch_stop_every_node_and_close_a_readable_bag() {
 fn signals_to_turbine_record_close_the_bag_and_reindex_repairs_a_killed_one() {
     let dir = tempfile::tempdir().unwrap();
     let wind = head_of(WIND, MONTH, dir.path());
-    let domain = 173;
+    let domain = 43;
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
     // Three recorders of one study: stopped by SIGINT, by SIGTERM, and killed.

@@ -3,7 +3,7 @@
 //! Enforce refusing a participant without its enclave, per-node permissions, and a secured
 //! lockstep study (`turbine launch … keystore:=DIR`) that equals the unsecured one while
 //! participants without certificates get nothing of it and reach none of its nodes. ROS
-//! domain 183.
+//! domain 57.
 //!
 //! The tests under `cfg(feature = "security")` need the binaries built with DDS Security (feature
 //! `turbine/security`): `scripts/test-security` runs them. The others run in every build.
@@ -20,7 +20,7 @@ use turbine_tests::{
 };
 use turbine_tests::{command, stderr, turbine};
 
-const DOMAIN: &str = "183";
+const DOMAIN: &str = "57";
 
 fn secured(bin: &str, keystore: &Path) -> std::process::Command {
     let mut c = command(bin);

@@ -4,7 +4,7 @@
 //! peak memory stays flat (within 10 %) from the first run of a method to its last.
 //!
 //! `TURBINE_SOAK_RUNS` runs (default 2, as CI runs it; `scripts/soak` runs 20 with the release
-//! build and keeps the table in `target/soak.txt`). ROS domain 175.
+//! build and keeps the table in `target/soak.txt`). ROS domain 45.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -19,7 +19,7 @@ use turbine_tests::{
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
 const MONTH: u64 = 4464;
-const DOMAIN: u32 = 175;
+const DOMAIN: u32 = 45;
 
 /// Peak memory per process label, from the `peak memory (VmHWM): X MiB` line each node prints
 /// at its end (forwarded by the launcher as `[label] …`).
