@@ -183,4 +183,77 @@ mod tests {
         });
         assert!((cmd.torque_ref * w + t.rated_power()).abs() < 1e-6);
     }
+
+    // The controller driving the drive train (here, not in `model::plant`, so that the model
+    // never imports the control that builds on it).
+    use crate::model::plant::{GammaPlant, PlantState};
+
+    #[test]
+    fn energy_is_integral_of_power_at_constant_speed() {
+        // Pinned at rated speed in regime III: power is exactly γ p_nom.
+        let t = Turbine::paper();
+        let plant = GammaPlant::new(t.clone(), 0.8);
+        let ctl = RegimeController::new(&t);
+        let mut s = PlantState {
+            generator_speed: t.rated_generator_speed(),
+            energy_j: 0.0,
+        };
+        let cmd = ctl.command(&Measurement {
+            wind_speed: 15.0,
+            generator_speed: s.generator_speed,
+        });
+        assert_eq!(cmd.regime, Regime::III);
+        let out = plant.step(&mut s, &cmd, 15.0, 1.0);
+        assert!((out.power - 0.8 * t.rated_power()).abs() < 1e-6 * t.rated_power());
+        assert!((out.energy_j - 0.8 * t.rated_power()).abs() < 1e-6 * t.rated_power());
+        let beta = plant.pitch_angle(&s, &cmd, 15.0);
+        assert!(beta > 0.0 && beta < 45.0, "{beta}");
+        // The pitch angle balances the torques.
+        let g = t.params().gear_ratio;
+        let net = t.aero_torque(s.generator_speed / g, 15.0, beta) / g + out.machine_torque;
+        assert!(net.abs() < 1e-3 * t.rated_generator_torque(), "{net}");
+    }
+
+    #[test]
+    fn steady_energy_through_the_controller_equals_the_paper_formula() {
+        let t = Turbine::paper();
+        let ctl = RegimeController::new(&t);
+        for g in [1.0, 0.9, 0.7, 1.2] {
+            let plant = GammaPlant::new(t.clone(), g);
+            let op = t.operating_point(g).unwrap();
+            for i in 0..300 {
+                let v = i as f64 * 0.1;
+                let s = plant.initial_state(v, op.lambda_star);
+                let cmd = ctl.command(&Measurement {
+                    wind_speed: v,
+                    generator_speed: s.generator_speed,
+                });
+                let e = plant.steady_energy(&s, &cmd, 600.0);
+                let paper = t.steady_power(v, &op) * 600.0;
+                assert!(
+                    (e - paper).abs() <= 1e-12 * paper.abs().max(1.0),
+                    "γ = {g}, v = {v}: {e} vs {paper}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn zero_wind_and_standstill_give_no_nan() {
+        let t = Turbine::paper();
+        let plant = GammaPlant::new(t.clone(), 1.0);
+        let ctl = RegimeController::new(&t);
+        let mut s = PlantState {
+            generator_speed: 0.0,
+            energy_j: 0.0,
+        };
+        for v in [0.0, 5.0, 30.0] {
+            let cmd = ctl.command(&Measurement {
+                wind_speed: v,
+                generator_speed: s.generator_speed,
+            });
+            plant.step(&mut s, &cmd, v, 1.0);
+            assert!(s.generator_speed.is_finite() && s.energy_j.is_finite());
+        }
+    }
 }

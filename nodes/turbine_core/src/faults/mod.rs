@@ -405,3 +405,8 @@ impl FaultScenario {
         }
     }
 }
+
+/// A scenario time [Unix s] as messages show it (ISO-8601 UTC, to the millisecond).
+fn show_time(t: f64) -> String {
+    crate::wind::format_time((t * 1000.0).round() as i64)
+}

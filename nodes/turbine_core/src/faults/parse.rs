@@ -13,7 +13,7 @@ use crate::faults::{
 };
 use crate::wind::{ReadOptions, Series, parse_time};
 
-use super::scenario::show_time;
+use super::show_time;
 
 type Entries = [(String, usize, Node)];
 

@@ -3,9 +3,10 @@
 
 use std::path::Path;
 
+use super::show_time;
 use crate::faults::{Ambient, FaultScenario, ScenarioError, TorqueEntry};
 use crate::model::turbine::Turbine;
-use crate::wind::{Series, format_time};
+use crate::wind::Series;
 
 impl FaultScenario {
     /// Parses scenario text; `name` names it in messages. A relative `ambient` path is looked up
@@ -303,8 +304,4 @@ pub fn data_span(wind: &Series) -> (f64, f64) {
     let first = wind.samples.first().map_or(0, |s| s.time_ms);
     let last = wind.samples.last().map_or(0, |s| s.time_ms);
     (first as f64 / 1000.0, last as f64 / 1000.0 + wind.step_s)
-}
-
-pub(super) fn show_time(t: f64) -> String {
-    format_time((t * 1000.0).round() as i64)
 }
