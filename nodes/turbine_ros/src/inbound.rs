@@ -19,7 +19,7 @@ use ros2_client::log::LogLevel;
 use ros2_client::{MessageInfo, QosProfile, ReadError};
 use turbine_interfaces::{Byte, DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 
-use crate::node::Logger;
+use crate::log::Logger;
 
 /// Where nodes publish their counts of undecodable samples.
 pub const UNDECODABLE_TOPIC: &str = "/undecodable_input";
@@ -33,7 +33,7 @@ const WARN_INTERVAL: Duration = Duration::from_secs(1);
 /// QoS of [`UNDECODABLE_TOPIC`]: latched (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1), so that a
 /// reader that joins late gets each node's latest counts.
 pub fn undecodable_qos() -> QosProfile {
-    crate::node::latched_qos()
+    crate::profiles::latched_qos()
 }
 
 #[derive(Default)]

@@ -6,7 +6,9 @@
 //! - [`names`]: name expansion and remapping;
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
-//!   typed publishers and subscriptions;
+//!   typed publishers and subscriptions; the parts it is made of and that others use without it:
+//!   [`error`] (why a node could not start), [`log`] (its `/rosout` writer and logger) and
+//!   [`profiles`] (the QoS profiles of its writers and readers);
 //! - [`parameter_services`]: the node's `rcl_interfaces` parameter services (`ros2 param`);
 //! - [`graph`]: the ROS graph from DDS discovery (topics, types, offered QoS, nodes of
 //!   `ros_discovery_info`) and [`tools`]: the tool node the `turbine` commands use;
@@ -18,12 +20,15 @@
 
 pub mod args;
 pub mod discovery;
+pub mod error;
 pub mod graph;
 pub mod inbound;
 pub mod launch;
+pub mod log;
 pub mod names;
 pub mod node;
 pub mod parameter_services;
+pub mod profiles;
 pub mod security;
 pub mod tools;
 

@@ -5,60 +5,27 @@
 
 use std::time::Duration;
 
-use ros2_client::dds::{Context, Node, Publisher, RosoutRaw};
+use ros2_client::dds::{Context, Node, Publisher};
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::ParameterValue as RosParamValue;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
-use thiserror::Error;
 
-use turbine_core::params::file::{ApplyError, ParamFileError, ParamsFile};
+use turbine_core::params::file::{ApplyError, ParamsFile};
 use turbine_core::params::{ParamError, ParamValue, Parameters};
 use turbine_interfaces::RosMessage;
 
-use crate::args::{ArgsError, RosArgs};
-use crate::discovery::{Discovery, DiscoveryError};
+use crate::args::RosArgs;
+use crate::discovery::Discovery;
 use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
 use crate::names::NodeIdentity;
 use crate::parameter_services::{self, DeclaredParameter, ParameterTable};
 use crate::security::{Secured, SecurityEnv, SecurityError};
 use turbine_interfaces::DiagnosticArray;
 
+pub use crate::error::NodeError;
+pub use crate::log::{Logger, RosoutWriter};
+pub use crate::profiles::{PUBLISH_WAIT, data_qos, latched_qos, rosout_qos};
 pub use ros2_client::qos;
-
-/// Errors starting a node.
-#[derive(Debug, Error)]
-pub enum NodeError {
-    /// Bad command line.
-    #[error(transparent)]
-    Args(#[from] ArgsError),
-    /// A parameters file could not be read.
-    #[error(transparent)]
-    ParamsFile(#[from] ParamFileError),
-    /// A parameters file sets a bad value or an unknown name.
-    #[error(transparent)]
-    Apply(#[from] ApplyError),
-    /// A `-p` parameter is wrong.
-    #[error("-p {name}: {source}")]
-    Param {
-        /// Parameter.
-        name: String,
-        /// Why.
-        #[source]
-        source: ParamError,
-    },
-    /// `ROS_DOMAIN_ID` is not a domain.
-    #[error("ROS_DOMAIN_ID=`{0}`: must be an integer from 0 to 232")]
-    Domain(String),
-    /// The discovery environment is wrong.
-    #[error(transparent)]
-    Discovery(#[from] DiscoveryError),
-    /// DDS refused.
-    #[error("DDS: {0}")]
-    Dds(String),
-    /// The security environment or the enclave is wrong.
-    #[error(transparent)]
-    Security(#[from] SecurityError),
-}
 
 /// The standard parameters every ROS 2 node has.
 #[derive(Clone, Debug, PartialEq)]
@@ -205,106 +172,6 @@ fn declared_parameter(d: &turbine_core::params::ParamDescriptor) -> DeclaredPara
     }
 }
 
-/// How long a reliable writer of ours waits for its readers' acknowledgements when its send
-/// window is full (RustDDS 0.15 holds as many unacknowledged samples as the history's depth)
-/// before `publish` fails with `WouldBlock`. ros2-client's default is 100 ms: a reader process
-/// starved for that long on a loaded 2-core machine (a debug build beside the soak test) made a
-/// lockstep controller fail its study (CI, 2026-12-22). The study's nodes want back-pressure
-/// there, not failure; a reader that is gone for good still fails the writer, 2 s later.
-pub const PUBLISH_WAIT: Duration = Duration::from_secs(2);
-
-/// QoS for data topics: RELIABLE (a full send window waits [`PUBLISH_WAIT`]), VOLATILE,
-/// KEEP_LAST `depth` (the recommendation of ros2-conventions.md §1.8; echo and record adapt to
-/// it).
-pub fn data_qos(depth: usize) -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(qos::WhenFull::Wait(PUBLISH_WAIT))
-        .durability(qos::Durability::Volatile)
-        .history(qos::History::KeepLast { depth })
-}
-
-/// `/rosout` with rcl's QoS (`rcl_qos_profile_rosout_default`): RELIABLE, TRANSIENT_LOCAL,
-/// KEEP_LAST 1000, lifespan 10 s, so that a late `ros2 topic echo /rosout` sees the history
-/// (ros2-client's own writer keeps only the last message).
-pub fn rosout_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(qos::WhenFull::DEFAULT)
-        .durability(qos::Durability::TransientLocal)
-        .history(qos::History::KeepLast { depth: 1000 })
-        .lifespan(Some(Duration::from_secs(10)))
-}
-
-/// A node's `/rosout` writer (none with `--disable-rosout-logs`), made here with
-/// [`rosout_qos`] rather than by ros2-client.
-#[derive(Clone)]
-pub struct RosoutWriter {
-    writer: std::sync::Arc<Option<Publisher<ros2_client::log::Log>>>,
-    base_name: String,
-}
-
-impl RosoutRaw for RosoutWriter {
-    fn rosout_writer(&self) -> std::sync::Arc<Option<Publisher<ros2_client::log::Log>>> {
-        self.writer.clone()
-    }
-    fn base_name(&self) -> &str {
-        &self.base_name
-    }
-}
-
-/// A node's logger: `/rosout` (stamped with the node's ROS time) and stderr, as rcl logs.
-#[derive(Clone)]
-pub struct Logger {
-    rosout: RosoutWriter,
-    /// Logger name (`ns.name`).
-    name: String,
-    /// `--disable-stdout-logs`.
-    quiet_stdout: bool,
-    /// Latest `/clock` [ns since the epoch] when `use_sim_time` is on.
-    sim_time: Option<std::sync::Arc<std::sync::atomic::AtomicI64>>,
-}
-
-impl Logger {
-    /// ROS time \[s\]: the latest `/clock` with `use_sim_time` (0 before the first), else the
-    /// system clock.
-    pub fn now(&self) -> f64 {
-        match &self.sim_time {
-            Some(t) => t.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9,
-            None => std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0.0, |d| d.as_secs_f64()),
-        }
-    }
-
-    /// Logs `message` at `level` from `file:line`.
-    pub fn log(&self, level: LogLevel, message: &str, file: &str, line: u32) {
-        let t = turbine_interfaces::Time::from_secs_f64(self.now());
-        let stamp = ros2_client::builtin_interfaces::Time::from_nanos(
-            t.sec as i64 * 1_000_000_000 + t.nanosec as i64,
-        );
-        self.rosout
-            .rosout_raw(stamp, level, &self.name, message, file, "", line);
-        if !self.quiet_stdout {
-            let tag = match level {
-                LogLevel::Fatal => "FATAL",
-                LogLevel::Error => "ERROR",
-                LogLevel::Warn => "WARN",
-                LogLevel::Info => "INFO",
-                LogLevel::Debug => "DEBUG",
-            };
-            eprintln!("[{tag}] [{}]: {message}", self.name);
-        }
-    }
-}
-
-/// QoS for latched status topics: RELIABLE (waiting [`PUBLISH_WAIT`] as [`data_qos`]),
-/// TRANSIENT_LOCAL, KEEP_LAST 1.
-pub fn latched_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(qos::WhenFull::Wait(PUBLISH_WAIT))
-        .durability(qos::Durability::TransientLocal)
-        .history(qos::History::KeepLast { depth: 1 })
-}
-
 /// Where a node runs: on a DDS participant of its own (one node per process, as `ros2 run`
 /// starts it) or on a [`Context`] shared by the nodes of a container (one participant for them
 /// all, as `rclcpp_components`' container does). Each node keeps its own name, namespace,
@@ -365,15 +232,7 @@ impl NodeHost {
     /// watching `/rosout` sees why the node stops; stderr is the caller's business.
     pub fn log_fatal(&self, message: &str) {
         if let Some(logger) = self.fatal.get() {
-            logger.rosout.rosout_raw(
-                ros2_client::builtin_interfaces::Time::from_nanos(0),
-                LogLevel::Fatal,
-                &logger.name,
-                message,
-                file!(),
-                "",
-                line!(),
-            );
+            logger.rosout_fatal(message, file!(), line!());
         }
     }
 
@@ -514,19 +373,16 @@ impl RosNode {
                     .map_err(|e| NodeError::Dds(format!("/rosout writer: {e:?}")))?,
             )
         };
-        let rosout = RosoutWriter {
-            writer: std::sync::Arc::new(writer),
-            base_name: identity.name.clone(),
-        };
+        let rosout = RosoutWriter::new(writer, identity.name.clone());
         parameter_services::serve(&mut node, ParameterTable::new(declared))?;
-        let logger = Logger {
+        let logger = Logger::new(
             rosout,
-            name: identity.logger_name(),
-            quiet_stdout: args.stdout_disabled,
-            sim_time: standard
+            identity.logger_name(),
+            args.stdout_disabled,
+            standard
                 .use_sim_time
                 .then(|| std::sync::Arc::new(std::sync::atomic::AtomicI64::new(0))),
-        };
+        );
         let mut ros_node = RosNode {
             node,
             logger,
@@ -543,7 +399,7 @@ impl RosNode {
             ros_node.identity.namespace.clone(),
             counts_pub,
         )));
-        if let Some(now) = ros_node.logger.sim_time.clone() {
+        if let Some(now) = ros_node.logger.sim_time() {
             ros_node.follow_clock(now)?;
         }
         Ok(ros_node)

@@ -21,7 +21,7 @@ use ros2_client::rcl_interfaces::{
 };
 use ros2_client::{Name, QosProfile, ServiceTypeName};
 
-use crate::node::NodeError;
+use crate::error::NodeError;
 
 /// rcl's separator of parameter name parts (`a.b.c`).
 const SEPARATOR: char = '.';
