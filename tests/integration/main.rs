@@ -10,6 +10,7 @@ mod fleets;
 mod foxglove;
 mod hostile;
 mod hosts;
+mod house;
 mod interop;
 mod interrupts;
 mod live;
