@@ -25,18 +25,23 @@ fn scenario(text: &str) -> (tempfile::TempDir, String) {
     (dir, path.display().to_string())
 }
 
-/// The first `rows` rows of the bundled wind year, as a file.
-fn wind_rows(rows: usize) -> (tempfile::TempDir, String) {
-    wind_rows_from(0, rows)
+/// The bundled default wind year (La Haute Borne 2014).
+const LA_HAUTE_BORNE: &str = "la_haute_borne_R80711_2014_10min.csv";
+/// The second bundled year (brightwind's demo mast, 2016): the targets must hold on wind the
+/// method was not tuned on, too.
+const BRIGHTWIND: &str = "brightwind_demo_80m_2016-01-10_to_2017-01-09_10min.csv";
+/// Both bundled years.
+const YEARS: [&str; 2] = [LA_HAUTE_BORNE, BRIGHTWIND];
+
+/// The first `rows` rows of the bundled wind year `file`, as a file.
+fn wind_rows(file: &str, rows: usize) -> (tempfile::TempDir, String) {
+    wind_rows_from(file, 0, rows)
 }
 
-/// Rows of the bundled year up to and including the one that completes a day (144 samples) of
-/// production (regimes II and III).
-fn one_day_of_production() -> usize {
-    let text = std::fs::read_to_string(turbine_tests::data_file(
-        "la_haute_borne_R80711_2014_10min.csv",
-    ))
-    .unwrap();
+/// Rows of the bundled year `file` up to and including the one that completes a day (144
+/// samples) of production (regimes II and III).
+fn one_day_of_production(file: &str) -> usize {
+    let text = std::fs::read_to_string(turbine_tests::data_file(file)).unwrap();
     let mut producing = 0;
     for (i, line) in text.lines().skip(1).enumerate() {
         let v: f64 = line
@@ -51,14 +56,17 @@ fn one_day_of_production() -> usize {
             return i + 1;
         }
     }
-    panic!("the year has less than a day of production")
+    panic!("{file} has less than a day of production")
 }
 
 #[test]
 fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_production() {
-    let rows = one_day_of_production();
-    let (_dir, wind) = wind_rows(rows);
-    for method in ["steady-state", "dynamic"] {
+    for (file, method) in YEARS
+        .iter()
+        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
+    {
+        let rows = one_day_of_production(file);
+        let (_dir, wind) = wind_rows(file, rows);
         let r = study(&[
             "--wind",
             &wind,
@@ -73,11 +81,15 @@ fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_producti
             let hat = f(&m["gamma_hat"]);
             assert!(
                 (hat - g).abs() <= 0.01 * g,
-                "{method}, γ = {g}: γ̂ = {hat} after {rows} rows: {m}"
+                "{file}, {method}, γ = {g}: γ̂ = {hat} after {rows} rows: {m}"
             );
             // A deviation from nominal torque is an alarm; nominal torque is none.
             let alarms = m["alarms"].as_array().unwrap();
-            assert_eq!(alarms.is_empty(), g == 1.0, "{method}, γ = {g}: {m}");
+            assert_eq!(
+                alarms.is_empty(),
+                g == 1.0,
+                "{file}, {method}, γ = {g}: {m}"
+            );
         }
     }
 }
@@ -85,8 +97,11 @@ fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_producti
 #[test]
 fn compensation_with_a_converter_margin_wins_back_nine_tenths_of_the_loss() {
     // A month: the dynamic method integrates every period once the compensation acts.
-    let (_dir, wind) = wind_rows(4464);
-    for method in ["steady-state", "dynamic"] {
+    for (file, method) in YEARS
+        .iter()
+        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
+    {
+        let (_dir, wind) = wind_rows(file, 4464);
         let r = study(&[
             "--wind",
             &wind,
@@ -102,12 +117,15 @@ fn compensation_with_a_converter_margin_wins_back_nine_tenths_of_the_loss() {
             let c = &res["compensation"];
             let e = f(&c["energy_wh"]);
             // Never above ideal control by more than what the meter's noise allows.
-            assert!(e <= ideal * 1.002, "{method}, γ = {g}: {e} > {ideal}");
+            assert!(
+                e <= ideal * 1.002,
+                "{file}, {method}, γ = {g}: {e} > {ideal}"
+            );
             if g < 1.0 {
                 let recovered = f(&c["recovered_pct"]);
                 assert!(
                     recovered >= 90.0,
-                    "{method}, γ = {g}: {recovered} % recovered: {c}"
+                    "{file}, {method}, γ = {g}: {recovered} % recovered: {c}"
                 );
             }
         }
@@ -131,47 +149,54 @@ fn compensation_within_the_default_limit_reports_and_explains_the_residual_loss(
 
 #[test]
 fn a_scale_step_mid_year_is_alarmed_within_an_hour_of_production_and_not_before() {
-    let step_at = "2014-07-01T00:00:00Z";
-    let step_s = 1_404_172_800.0;
-    let (_d, faults) = scenario(&format!(
-        "seed: 3\ntorque:\n  - at: {step_at}\n    scale: 0.9\n"
-    ));
-    // Steady-state: the year. Dynamic (every period integrated): June 21st to July 10th.
-    let (_w, around) = wind_rows_from(26_064 - 1_440, 2_880);
-    // The end of the step's first hour of production (six 10-min samples in II or III).
-    let rows = wind_table();
-    let deadline = rows
-        .iter()
-        .filter(|(t, v)| *t >= step_s && (4.0..25.0).contains(v))
-        .nth(5)
-        .map(|(t, _)| t + 600.0)
-        .unwrap();
-    for (method, wind) in [("steady-state", None), ("dynamic", Some(around.as_str()))] {
-        let mut args = vec![
-            "--faults",
-            faults.as_str(),
-            "--method",
-            method,
-            "--gamma",
-            "1.0",
-        ];
-        if let Some(w) = wind {
-            args.extend(["--wind", w]);
+    for (file, step_at) in [
+        (LA_HAUTE_BORNE, "2014-07-01T00:00:00Z"),
+        (BRIGHTWIND, "2016-07-10T00:00:00Z"),
+    ] {
+        let step_s = unix_s(step_at);
+        let (_d, faults) = scenario(&format!(
+            "seed: 3\ntorque:\n  - at: {step_at}\n    scale: 0.9\n"
+        ));
+        let rows = wind_table(file);
+        let step_row = rows.iter().position(|(t, _)| *t >= step_s).unwrap();
+        // Steady-state: the year. Dynamic (every period integrated): ten days either side.
+        let (_w, around) = wind_rows_from(file, step_row - 1_440, 2_880);
+        // The end of the step's first hour of production (six 10-min samples in II or III).
+        let deadline = rows
+            .iter()
+            .filter(|(t, v)| *t >= step_s && (4.0..25.0).contains(v))
+            .nth(5)
+            .map(|(t, _)| t + 600.0)
+            .unwrap();
+        let year = turbine_tests::data_file(file).display().to_string();
+        for (method, wind) in [("steady-state", &year), ("dynamic", &around)] {
+            let r = study(&[
+                "--faults",
+                faults.as_str(),
+                "--method",
+                method,
+                "--gamma",
+                "1.0",
+                "--wind",
+                wind,
+            ]);
+            let alarms = r["results"][0]["monitor"]["alarms"]
+                .as_array()
+                .unwrap()
+                .clone();
+            assert!(!alarms.is_empty(), "{file}, {method}: no alarm");
+            let first = alarms[0]["at"].as_str().unwrap();
+            let at = unix_s(first);
+            assert!(
+                at >= step_s,
+                "{file}, {method}: alarm at {first}, before the step"
+            );
+            assert!(
+                at <= deadline,
+                "{file}, {method}: first alarm at {first}, after {deadline}"
+            );
+            assert_eq!(alarms[0]["level"], "WARN", "{file}, {method}");
         }
-        let r = study(&args);
-        let alarms = r["results"][0]["monitor"]["alarms"]
-            .as_array()
-            .unwrap()
-            .clone();
-        assert!(!alarms.is_empty(), "{method}: no alarm");
-        let first = alarms[0]["at"].as_str().unwrap();
-        let at = unix_s(first);
-        assert!(at >= step_s, "{method}: alarm at {first}, before the step");
-        assert!(
-            at <= deadline,
-            "{method}: first alarm at {first}, after {deadline}"
-        );
-        assert_eq!(alarms[0]["level"], "WARN", "{method}");
     }
 }
 
@@ -181,12 +206,9 @@ fn unix_s(text: &str) -> f64 {
         / 1000.0
 }
 
-/// (start time [Unix s], wind [m/s]; NaN when missing) of every row of the bundled year.
-fn wind_table() -> Vec<(f64, f64)> {
-    let text = std::fs::read_to_string(turbine_tests::data_file(
-        "la_haute_borne_R80711_2014_10min.csv",
-    ))
-    .unwrap();
+/// (start time [Unix s], wind [m/s]; NaN when missing) of every row of the bundled year `file`.
+fn wind_table(file: &str) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(turbine_tests::data_file(file)).unwrap();
     text.lines()
         .skip(1)
         .map(|l| {
@@ -197,14 +219,11 @@ fn wind_table() -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// `rows` rows of the bundled wind year from row `first` on (0-based), as a file.
-fn wind_rows_from(first: usize, rows: usize) -> (tempfile::TempDir, String) {
+/// `rows` rows of the bundled wind year `file` from row `first` on (0-based), as a file.
+fn wind_rows_from(file: &str, first: usize, rows: usize) -> (tempfile::TempDir, String) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("wind.csv");
-    let text = std::fs::read_to_string(turbine_tests::data_file(
-        "la_haute_borne_R80711_2014_10min.csv",
-    ))
-    .unwrap();
+    let text = std::fs::read_to_string(turbine_tests::data_file(file)).unwrap();
     let mut lines = text.lines();
     let mut out = vec![lines.next().unwrap()];
     out.extend(lines.skip(first).take(rows));
@@ -214,11 +233,22 @@ fn wind_rows_from(first: usize, rows: usize) -> (tempfile::TempDir, String) {
 
 #[test]
 fn a_fault_free_year_raises_no_alarm() {
-    for method in ["steady-state", "dynamic"] {
-        let r = study(&["--method", method, "--gamma", "1.0"]);
+    for (file, method) in YEARS
+        .iter()
+        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
+    {
+        let wind = turbine_tests::data_file(file).display().to_string();
+        let r = study(&["--method", method, "--gamma", "1.0", "--wind", &wind]);
         let m = &r["results"][0]["monitor"];
-        assert_eq!(m["alarms"].as_array().unwrap().len(), 0, "{method}: {m}");
-        assert!((f(&m["gamma_hat"]) - 1.0).abs() < 0.005, "{method}: {m}");
+        assert_eq!(
+            m["alarms"].as_array().unwrap().len(),
+            0,
+            "{file}, {method}: {m}"
+        );
+        assert!(
+            (f(&m["gamma_hat"]) - 1.0).abs() < 0.005,
+            "{file}, {method}: {m}"
+        );
     }
 }
 
@@ -400,7 +430,7 @@ fn diagnostics_are_decoded_by_cyclone_from_the_standard_definition() {
 fn monitor_and_compensation_work_in_turbulence() {
     // The windiest two days of the year (December 11th and 12th, mean 10.6 m/s: regimes II
     // and III), Kaimal turbulence at 12 %.
-    let (_w, wind) = wind_rows_from(344 * 144, 288);
+    let (_w, wind) = wind_rows_from(LA_HAUTE_BORNE, 344 * 144, 288);
     let r = study(&[
         "--wind",
         &wind,
