@@ -3,7 +3,7 @@
 //! Enforce refusing a participant without its enclave, per-node permissions, and a secured
 //! lockstep study (`turbine launch … keystore:=DIR`) that equals the unsecured one while
 //! participants without certificates get nothing of it and reach none of its nodes. ROS
-//! domain 57.
+//! domains 57–59, one per test that starts nodes.
 //!
 //! The tests under `cfg(feature = "security")` need the binaries built with DDS Security (feature
 //! `turbine/security`): `scripts/test-security` runs them. The others run in every build.
@@ -21,6 +21,12 @@ use turbine_tests::{
 use turbine_tests::{command, stderr, turbine};
 
 const DOMAIN: &str = "57";
+/// The secured study's own domain: `cargo test` runs this file's tests side by side.
+#[cfg(feature = "security")]
+const STUDY_DOMAIN: &str = "58";
+/// The secured paper study's own domain.
+#[cfg(feature = "security")]
+const PAPER_DOMAIN: &str = "59";
 
 fn secured(bin: &str, keystore: &Path) -> std::process::Command {
     let mut c = command(bin);
@@ -337,7 +343,7 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
     // 50 Hz on wind, generator_state and torque_command (an unsecured study drops and counts
     // them: hostile.rs), and our own `turbine echo` of the plant's sample_energy.
     let mut peer = CyclonePeer::start(
-        DOMAIN,
+        STUDY_DOMAIN,
         &[
             "garbage",
             "--ns",
@@ -353,7 +359,7 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
     let samples = 288;
     let wind = turbine_tests::data_file("la_haute_borne_R80711_2014_10min.csv");
     let mut observer = CyclonePeer::start(
-        DOMAIN,
+        STUDY_DOMAIN,
         &[
             "observe",
             "--csv",
@@ -380,14 +386,14 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
                 "--timeout",
                 "5",
             ])
-            .env("ROS_DOMAIN_ID", DOMAIN)
+            .env("ROS_DOMAIN_ID", STUDY_DOMAIN)
             .output()
             .unwrap()
     });
 
     let r = crate::nodes::launch(
         "turbine.launch.yaml",
-        DOMAIN.parse().unwrap(),
+        STUDY_DOMAIN.parse().unwrap(),
         &[
             format!("max_samples:={samples}"),
             "gamma:=0.9".into(),
@@ -460,7 +466,7 @@ fn a_secured_paper_study_with_containers_equals_the_in_process_one() {
     let samples = 144;
     let r = crate::nodes::launch(
         "paper_study.launch.yaml",
-        DOMAIN.parse().unwrap(),
+        PAPER_DOMAIN.parse().unwrap(),
         &[
             format!("max_samples:={samples}"),
             format!("keystore:={}", ks.display()),
