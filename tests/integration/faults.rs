@@ -33,6 +33,18 @@ const BRIGHTWIND: &str = "brightwind_demo_80m_2016-01-10_to_2017-01-09_10min.csv
 /// Both bundled years.
 const YEARS: [&str; 2] = [LA_HAUTE_BORNE, BRIGHTWIND];
 
+/// Each bundled year with each method.
+fn years_and_methods() -> impl Iterator<Item = (&'static str, &'static str)> {
+    YEARS
+        .into_iter()
+        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
+}
+
+/// Whether a sample's wind makes the turbine produce (regimes II and III).
+fn producing(wind: f64) -> bool {
+    (4.0..25.0).contains(&wind)
+}
+
 /// The first `rows` rows of the bundled wind year `file`, as a file.
 fn wind_rows(file: &str, rows: usize) -> (tempfile::TempDir, String) {
     wind_rows_from(file, 0, rows)
@@ -41,30 +53,18 @@ fn wind_rows(file: &str, rows: usize) -> (tempfile::TempDir, String) {
 /// Rows of the bundled year `file` up to and including the one that completes a day (144
 /// samples) of production (regimes II and III).
 fn one_day_of_production(file: &str) -> usize {
-    let text = std::fs::read_to_string(turbine_tests::data_file(file)).unwrap();
-    let mut producing = 0;
-    for (i, line) in text.lines().skip(1).enumerate() {
-        let v: f64 = line
-            .split(',')
-            .nth(1)
-            .and_then(|c| c.parse().ok())
-            .unwrap_or(0.0);
-        if (4.0..25.0).contains(&v) {
-            producing += 1;
-        }
-        if producing == 144 {
-            return i + 1;
-        }
-    }
-    panic!("{file} has less than a day of production")
+    wind_table(file)
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, v))| producing(*v))
+        .nth(143)
+        .map(|(i, _)| i + 1)
+        .unwrap_or_else(|| panic!("{file} has less than a day of production"))
 }
 
 #[test]
 fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_production() {
-    for (file, method) in YEARS
-        .iter()
-        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
-    {
+    for (file, method) in years_and_methods() {
         let rows = one_day_of_production(file);
         let (_dir, wind) = wind_rows(file, rows);
         let r = study(&[
@@ -97,10 +97,7 @@ fn the_monitor_finds_a_constant_gamma_within_one_percent_after_a_day_of_producti
 #[test]
 fn compensation_with_a_converter_margin_wins_back_nine_tenths_of_the_loss() {
     // A month: the dynamic method integrates every period once the compensation acts.
-    for (file, method) in YEARS
-        .iter()
-        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
-    {
+    for (file, method) in years_and_methods() {
         let (_dir, wind) = wind_rows(file, 4464);
         let r = study(&[
             "--wind",
@@ -164,7 +161,7 @@ fn a_scale_step_mid_year_is_alarmed_within_an_hour_of_production_and_not_before(
         // The end of the step's first hour of production (six 10-min samples in II or III).
         let deadline = rows
             .iter()
-            .filter(|(t, v)| *t >= step_s && (4.0..25.0).contains(v))
+            .filter(|(t, v)| *t >= step_s && producing(*v))
             .nth(5)
             .map(|(t, _)| t + 600.0)
             .unwrap();
@@ -233,10 +230,7 @@ fn wind_rows_from(file: &str, first: usize, rows: usize) -> (tempfile::TempDir, 
 
 #[test]
 fn a_fault_free_year_raises_no_alarm() {
-    for (file, method) in YEARS
-        .iter()
-        .flat_map(|f| [(f, "steady-state"), (f, "dynamic")])
-    {
+    for (file, method) in years_and_methods() {
         let wind = turbine_tests::data_file(file).display().to_string();
         let r = study(&["--method", method, "--gamma", "1.0", "--wind", &wind]);
         let m = &r["results"][0]["monitor"];

@@ -47,10 +47,8 @@ fn source_roots() -> Vec<PathBuf> {
 
 /// The text of a source file without its comments (line and doc comments), so that a
 /// module named in documentation is no import.
-fn code_of(path: &Path) -> String {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
+fn code_of(text: &str) -> String {
+    text.lines()
         .map(|l| match l.find("//") {
             Some(i) => &l[..i],
             None => l,
@@ -162,7 +160,7 @@ fn graph(dir: &Path, prefixes: &[String]) -> BTreeMap<String, BTreeSet<String>> 
     for (name, files) in &modules {
         for file in files {
             let direct = file.parent() == Some(dir);
-            let code = code_of(file);
+            let code = code_of(&std::fs::read_to_string(file).unwrap());
             for prefix in prefixes {
                 // `super::` names a sibling only from the directory's own files.
                 if prefix == "super::" && !direct {
@@ -224,19 +222,11 @@ fn the_cycle_finder_finds_cycles() {
     );
     let code = "use crate::model::plant;\n let x = crate::study::run(); // crate::faults\n\
                 use crate::{wind::{Series, parse}, monitor};\n";
-    let names = referenced(&code_of_text(code), "crate::");
+    let names = referenced(&code_of(code), "crate::");
     assert_eq!(
         names.into_iter().collect::<Vec<_>>(),
         vec!["model", "monitor", "study", "wind"]
     );
-}
-
-/// [`code_of`] for a text in memory.
-fn code_of_text(text: &str) -> String {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("x.rs");
-    std::fs::write(&p, text).unwrap();
-    code_of(&p)
 }
 
 #[test]

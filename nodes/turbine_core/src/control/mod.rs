@@ -112,6 +112,7 @@ impl RegimeController {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::plant::{GammaPlant, PlantState};
     use crate::model::turbine::TurbineParams;
 
     #[test]
@@ -186,7 +187,6 @@ mod tests {
 
     // The controller driving the drive train (here, not in `model::plant`, so that the model
     // never imports the control that builds on it).
-    use crate::model::plant::{GammaPlant, PlantState};
 
     #[test]
     fn energy_is_integral_of_power_at_constant_speed() {
