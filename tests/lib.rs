@@ -28,7 +28,7 @@ pub fn python() -> &'static Path {
         let out = Command::new("bash")
             .arg(&script)
             .current_dir(workspace_root())
-            .output()
+            .bounded_output()
             .expect("bash runs");
         assert!(
             out.status.success(),
@@ -60,16 +60,24 @@ pub fn drain_output(
     std::thread::JoinHandle<String>,
     std::thread::JoinHandle<String>,
 ) {
-    fn read(r: Option<impl std::io::Read + Send + 'static>) -> std::thread::JoinHandle<String> {
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            if let Some(mut r) = r {
-                let _ = r.read_to_string(&mut s);
-            }
-            s
-        })
+    fn text(bytes: std::thread::JoinHandle<Vec<u8>>) -> std::thread::JoinHandle<String> {
+        std::thread::spawn(move || String::from_utf8_lossy(&bytes.join().unwrap()).into_owned())
     }
-    (read(child.stdout.take()), read(child.stderr.take()))
+    (
+        text(read_to_end(child.stdout.take())),
+        text(read_to_end(child.stderr.take())),
+    )
+}
+
+/// Reads `r` (if any) to its end on a thread of its own.
+fn read_to_end(r: Option<impl std::io::Read + Send + 'static>) -> std::thread::JoinHandle<Vec<u8>> {
+    std::thread::spawn(move || {
+        let mut bytes = Vec::new();
+        if let Some(mut r) = r {
+            let _ = r.read_to_end(&mut bytes);
+        }
+        bytes
+    })
 }
 
 /// Sends each line of `reader` to `tx`, from a thread of its own, to the end of the stream
@@ -124,18 +132,7 @@ pub fn wait_success(
     what: &str,
 ) -> String {
     use std::io::Read;
-    let status = wait_timeout(child, timeout);
-    if status.is_none() {
-        // Interrupted as Ctrl-C would (a launcher then stops its processes), killed if that
-        // does not end it; its stderr so far says where it stood.
-        let _ = std::process::Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
-            .status();
-        if wait_timeout(child, std::time::Duration::from_secs(15)).is_none() {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-    }
+    let status = wait_or_stop(child, timeout);
     let mut err = String::new();
     child
         .stderr
@@ -200,7 +197,7 @@ pub fn command(bin: &str) -> Command {
 pub fn turbine(args: &[&str]) -> Output {
     command("turbine")
         .args(args)
-        .output()
+        .bounded_output()
         .expect("turbine runs")
 }
 
@@ -251,7 +248,11 @@ impl NetNs {
 
     /// Runs `argv` in the namespace and returns its stdout; it must succeed.
     pub fn output(&self, argv: &[&str]) -> String {
-        let o = self.command(argv[0]).args(&argv[1..]).output().unwrap();
+        let o = self
+            .command(argv[0])
+            .args(&argv[1..])
+            .bounded_output()
+            .unwrap();
         assert!(o.status.success(), "{argv:?}: {}", stderr(&o));
         stdout(&o)
     }
@@ -285,10 +286,10 @@ impl Lan {
     pub fn new(tag: &str, n: usize) -> Option<Lan> {
         let probe = std::process::Command::new("ip")
             .args(["netns", "list"])
-            .output();
+            .bounded_output();
         let root = std::process::Command::new("id")
             .arg("-u")
-            .output()
+            .bounded_output()
             .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
         if !root || !probe.is_ok_and(|o| o.status.success()) {
             eprintln!(
@@ -388,6 +389,80 @@ pub fn wait_timeout(
             return None;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Waits (at most `timeout`) for a child; if it has not exited by then, interrupts it as Ctrl-C
+/// would (a launcher then stops its nodes and says which were still running) and kills it if
+/// that does not end it within 15 s. `None` if it had to be stopped. Either way the child has
+/// ended on return, so its pipes close and readers of its output reach their end.
+pub fn wait_or_stop(
+    child: &mut std::process::Child,
+    timeout: std::time::Duration,
+) -> Option<std::process::ExitStatus> {
+    let status = wait_timeout(child, timeout);
+    if status.is_none() {
+        send_signal(child.id(), "INT");
+        if wait_timeout(child, std::time::Duration::from_secs(15)).is_none() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+    status
+}
+
+/// Waits for a child whose output [`drain_output`] reads, as [`wait_or_stop`] does, and returns
+/// its exit status (`None`: stopped after `timeout`) with its stdout and stderr.
+pub fn finish_drained(
+    child: &mut std::process::Child,
+    (out, err): (
+        std::thread::JoinHandle<String>,
+        std::thread::JoinHandle<String>,
+    ),
+    timeout: std::time::Duration,
+) -> (Option<std::process::ExitStatus>, String, String) {
+    let status = wait_or_stop(child, timeout);
+    (status, out.join().unwrap(), err.join().unwrap())
+}
+
+/// The longest any one tool run of a test may take ([`BoundedOutput`]).
+pub const TOOL_RUN_LIMIT: std::time::Duration = std::time::Duration::from_secs(300);
+
+/// `Command::output` with a bound: a child still running after [`TOOL_RUN_LIMIT`] is stopped
+/// (see [`wait_or_stop`]) and the test fails, showing what it had printed, instead of waiting
+/// for ever.
+pub trait BoundedOutput {
+    /// Runs the command to its end, its stdout and stderr captured, within [`TOOL_RUN_LIMIT`].
+    fn bounded_output(&mut self) -> std::io::Result<Output>;
+}
+
+impl BoundedOutput for Command {
+    fn bounded_output(&mut self) -> std::io::Result<Output> {
+        use std::process::Stdio;
+        // As `output` does: no stdin.
+        let mut child = self
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()?;
+        let (out, err) = (
+            read_to_end(child.stdout.take()),
+            read_to_end(child.stderr.take()),
+        );
+        let status = wait_or_stop(&mut child, TOOL_RUN_LIMIT);
+        let (stdout, stderr) = (out.join().unwrap(), err.join().unwrap());
+        let Some(status) = status else {
+            panic!(
+                "{self:?}: not finished within {TOOL_RUN_LIMIT:?}\n{}\n{}",
+                String::from_utf8_lossy(&stdout),
+                String::from_utf8_lossy(&stderr)
+            );
+        };
+        Ok(Output {
+            status,
+            stdout,
+            stderr,
+        })
     }
 }
 
@@ -506,7 +581,7 @@ pub fn check_bag(args: &[&Path]) -> Output {
     Command::new(python())
         .arg(workspace_root().join("tests/interop/check_bag.py"))
         .args(args)
-        .output()
+        .bounded_output()
         .expect("python runs")
 }
 

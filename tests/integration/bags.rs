@@ -6,12 +6,13 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
+use turbine_tests::BoundedOutput;
 
 use serde_json::Value;
 use turbine_tests::{
     KillOnDrop, assert_fails_with, assert_results_match, assert_same_study, check_bag, command,
-    data_file, drain_output, head_of, launch_file, python_readers, target_dir, wait_success,
-    wait_timeout, workspace_root,
+    data_file, drain_output, finish_drained, head_of, launch_file, python_readers, target_dir,
+    wait_success, workspace_root,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -42,9 +43,9 @@ fn record_study(
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     let mut guard = KillOnDrop(cmd.spawn().unwrap());
-    let (out, err) = drain_output(&mut guard.0);
-    let status = wait_timeout(&mut guard.0, timeout);
-    let text = format!("{}{}", out.join().unwrap(), err.join().unwrap());
+    let drained = drain_output(&mut guard.0);
+    let (status, out, err) = finish_drained(&mut guard.0, drained, timeout);
+    let text = format!("{out}{err}");
     let status = status.unwrap_or_else(|| panic!("study did not finish in {timeout:?}\n{text}"));
     assert!(status.success(), "study failed: {status}\n{text}");
     let live = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
@@ -59,7 +60,7 @@ fn report_of(bag: &Path, extra: &[&str]) -> Value {
         .arg("--json")
         .arg(&json)
         .args(extra)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         o.status.success(),
@@ -241,7 +242,7 @@ fn recorded_month_equals_the_live_report_for_us_and_for_foreign_readers() {
     let doctor = Command::new(target_dir().join("pyenv/bin/pymcap-cli"))
         .arg("doctor")
         .arg(bag.join("bag_0.mcap"))
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         doctor.status.success(),
@@ -261,10 +262,18 @@ fn recorded_month_equals_the_live_report_for_us_and_for_foreign_readers() {
     let mcap = bag.join("bag_0.mcap");
     let bytes = std::fs::read(&mcap).unwrap();
     std::fs::write(&mcap, &bytes[..bytes.len() * 2 / 3]).unwrap();
-    let o = command("turbine").arg("report").arg(&bag).output().unwrap();
+    let o = command("turbine")
+        .arg("report")
+        .arg(&bag)
+        .bounded_output()
+        .unwrap();
     assert_fails_with(&o, "bag_0.mcap");
     std::fs::remove_file(bag.join("metadata.yaml")).unwrap();
-    let o = command("turbine").arg("report").arg(&bag).output().unwrap();
+    let o = command("turbine")
+        .arg("report")
+        .arg(&bag)
+        .bounded_output()
+        .unwrap();
     assert_fails_with(&o, "no metadata.yaml");
 }
 
@@ -278,7 +287,7 @@ fn recorded_dynamic_days_for_humble_lose_no_control_step() {
         288,
         91,
         &["method:=dynamic", "record_version:=5"],
-        Duration::from_secs(420),
+        Duration::from_secs(120),
     );
     assert!(
         text.contains("bag_recorder") && text.contains("finished"),
@@ -316,31 +325,31 @@ fn reports_of_bags_that_are_no_study_are_clear_errors() {
     let o = command("turbine")
         .arg("report")
         .arg(&sample)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_fails_with(&o, "no turbine_msgs/msg/WindSample topic");
     let dir = tempfile::tempdir().unwrap();
     let o = command("turbine")
         .arg("report")
         .arg(dir.path())
-        .output()
+        .bounded_output()
         .unwrap();
     assert_fails_with(&o, "no metadata.yaml");
     let o = command("turbine")
         .arg("report")
         .arg(data_file(WIND))
-        .output()
+        .bounded_output()
         .unwrap();
     assert_fails_with(&o, "not a readable MCAP file");
     let o = command("turbine")
         .args(["report", "x", "--size", "10x10"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "clap usage error");
     // Nothing asked for: said before any bag is read.
     let o = command("turbine")
         .args(["report", "no_such_bag", "--quiet"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_fails_with(&o, "nothing to do: --quiet without --json, --csv or --out");
 }
@@ -382,7 +391,7 @@ fn turbine_record_all_records_a_running_study_until_it_completes() {
         .arg("monitor:=false")
         .arg("--quiet")
         .env("ROS_DOMAIN_ID", "92")
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let err = finished_recorder(

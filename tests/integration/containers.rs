@@ -5,6 +5,7 @@
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use turbine_tests::BoundedOutput;
 
 use serde_json::Value;
 use turbine_tests::{
@@ -30,10 +31,8 @@ fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> (Value
         .spawn()
         .unwrap();
     let mut guard = KillOnDrop(child);
-    let (out, err) = turbine_tests::drain_output(&mut guard.0);
-    let status = wait_timeout(&mut guard.0, timeout);
-    let _ = guard.0.kill();
-    let (out, err) = (out.join().unwrap(), err.join().unwrap());
+    let drained = turbine_tests::drain_output(&mut guard.0);
+    let (status, out, err) = turbine_tests::finish_drained(&mut guard.0, drained, timeout);
     let status =
         status.unwrap_or_else(|| panic!("{file} did not finish in {timeout:?}\n{out}\n{err}"));
     assert!(status.success(), "{file} failed: {status}\n{out}\n{err}");
@@ -297,7 +296,7 @@ fn bad_container_input_is_refused() {
         command("turbine_container")
             .args(args)
             .env("ROS_DOMAIN_ID", "97")
-            .output()
+            .bounded_output()
             .unwrap()
     };
     assert_fails_with(
@@ -364,7 +363,7 @@ fn bad_container_input_is_refused() {
     let o = command("turbine")
         .args(["launch", f.to_str().unwrap()])
         .env("ROS_DOMAIN_ID", "97")
-        .output()
+        .bounded_output()
         .unwrap();
     assert_fails_with(
         &o,
@@ -381,7 +380,7 @@ fn dry_run_prints_the_container_command_line() {
             &launch_file("paper_study.launch.yaml"),
             "--dry-run",
         ])
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);

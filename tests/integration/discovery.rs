@@ -4,6 +4,7 @@
 
 use std::process::Stdio;
 use std::time::Duration;
+use turbine_tests::BoundedOutput;
 
 use serde_json::Value;
 use turbine_tests::{
@@ -52,7 +53,7 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
     // Fourteen processes (four turbines with monitors, replay, accountant) are more than can
     // meet without multicast (RustDDS sends SPDP to participant ids 0..11 on 127.0.0.1 only):
     // refused before anything starts, naming the limit, rather than a study that never ends.
-    let refused = launch(&["composition:=false"]).output().unwrap();
+    let refused = launch(&["composition:=false"]).bounded_output().unwrap();
     assert_eq!(refused.status.code(), Some(1), "{}", stderr(&refused));
     let err = stderr(&refused);
     assert!(
@@ -67,7 +68,7 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
     // Composed, a reader gets what a writer of its own participant publishes only by
     // multicast (RustDDS 0.15.1 has no in-process path): refused without it, and with
     // MULTICAST on `lo`, as the containers need, the study runs.
-    let refused = launch(&["composition:=true"]).output().unwrap();
+    let refused = launch(&["composition:=true"]).bounded_output().unwrap();
     assert_eq!(refused.status.code(), Some(1), "{}", stderr(&refused));
     assert!(
         stderr(&refused).contains("composed nodes in one process need multicast"),
@@ -144,7 +145,7 @@ fn bad_discovery_settings_are_named_by_nodes_tools_and_launch() {
             .args(args)
             .env("ROS_DOMAIN_ID", "62")
             .env(var, value)
-            .output()
+            .bounded_output()
             .unwrap();
         let err = stderr(&o);
         assert!(
@@ -187,7 +188,7 @@ fn bad_discovery_settings_are_named_by_nodes_tools_and_launch() {
         .args(["launch", launch])
         .env("ROS_DOMAIN_ID", "62")
         .env(range, "OFF")
-        .output()
+        .bounded_output()
         .unwrap();
     assert_fails_with(
         &o,

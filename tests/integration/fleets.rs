@@ -5,11 +5,12 @@
 
 use std::process::Stdio;
 use std::time::Duration;
+use turbine_tests::BoundedOutput;
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_results_match, command, drain_output, head_of, launch_file, rel,
-    wait_timeout,
+    KillOnDrop, assert_results_match, command, drain_output, finish_drained, head_of, launch_file,
+    rel, wait_timeout,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -38,9 +39,9 @@ fn a_fleet_of_24_turbines_equals_the_in_process_study() {
             .spawn()
             .unwrap(),
     );
-    let (out, err) = drain_output(&mut launch.0);
-    let status = wait_timeout(&mut launch.0, Duration::from_secs(300));
-    let text = format!("{}{}", out.join().unwrap(), err.join().unwrap());
+    let drained = drain_output(&mut launch.0);
+    let (status, out, err) = finish_drained(&mut launch.0, drained, Duration::from_secs(300));
+    let text = format!("{out}{err}");
     let status = status.unwrap_or_else(|| panic!("the fleet did not finish in 300 s\n{text}"));
     assert!(status.success(), "{status}\n{text}");
     assert!(text.contains("all 26 processes finished"), "{text}");
@@ -57,7 +58,7 @@ fn a_fleet_of_24_turbines_equals_the_in_process_study() {
         .arg("--no-monitor")
         .arg("--json")
         .arg(&json)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let study: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -109,7 +110,7 @@ fn fleet_lists_that_are_no_fleet_are_named() {
         if let Some(t) = turbines {
             c.arg(format!("turbines:={t}"));
         }
-        let o = c.output().unwrap();
+        let o = c.bounded_output().unwrap();
         assert!(!o.status.success(), "gammas:={gammas} ran");
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
@@ -162,7 +163,7 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
     let o = command("energy_accountant")
         .args(["--ros-args", "-p", "stall_timeout:=-1.0"])
         .env("ROS_DOMAIN_ID", "51")
-        .output()
+        .bounded_output()
         .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -174,7 +175,7 @@ fn a_lockstep_study_that_stops_moving_names_the_turbine_it_waits_for() {
         let o = command(node)
             .args(["--ros-args", "-p", "peer_timeout:=-1.0"])
             .env("ROS_DOMAIN_ID", "51")
-            .output()
+            .bounded_output()
             .unwrap();
         let e = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{node}: {e}");

@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use turbine_tests::BoundedOutput;
 
 use turbine_tests::{
     KillOnDrop, command, head_of, launch_file, lines_of, processes_with_env, python_readers,
@@ -26,7 +27,7 @@ fn metadata_counts(bag: &Path) -> BTreeMap<String, u64> {
         .arg("bag")
         .arg("info")
         .arg(bag)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8_lossy(&o.stdout)
@@ -88,7 +89,7 @@ fn assert_report_says_interrupted(bag: &Path, how: &str) {
         .arg(bag)
         .arg("--json")
         .arg(bag.with_extension("json"))
-        .output()
+        .bounded_output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -254,7 +255,7 @@ fn signals_to_turbine_record_close_the_bag_and_reindex_repairs_a_killed_one() {
             let o = command("turbine")
                 .arg("report")
                 .arg(&*bag)
-                .output()
+                .bounded_output()
                 .unwrap();
             let e = String::from_utf8_lossy(&o.stderr);
             assert_eq!(o.status.code(), Some(1), "{e}");
@@ -262,7 +263,7 @@ fn signals_to_turbine_record_close_the_bag_and_reindex_repairs_a_killed_one() {
             let o = command("turbine")
                 .args(["bag", "reindex"])
                 .arg(&*bag)
-                .output()
+                .bounded_output()
                 .unwrap();
             let out = String::from_utf8_lossy(&o.stdout);
             assert!(

@@ -9,6 +9,7 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
+use turbine_tests::BoundedOutput;
 
 use turbine_tests::{
     command, data_file, drain_output, forward_lines, launch_file, python, stderr, stdout,
@@ -622,7 +623,7 @@ fn live_tools_refuse_bad_input() {
     let o = command("turbine")
         .args(["nodes"])
         .env("ROS_DOMAIN_ID", "999")
-        .output()
+        .bounded_output()
         .expect("turbine runs");
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("ROS_DOMAIN_ID=`999`"), "{}", stderr(&o));

@@ -3,6 +3,7 @@
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use turbine_tests::BoundedOutput;
 
 use serde_json::Value;
 use turbine_core::params::Parameters;
@@ -31,16 +32,8 @@ pub(crate) fn launch(file: &str, domain: u32, args: &[String], timeout: Duration
         .stderr(Stdio::piped());
     let child = cmd.spawn().unwrap();
     let mut guard = KillOnDrop(child);
-    let status = wait_timeout(&mut guard.0, timeout);
-    let mut out = String::new();
-    let mut err = String::new();
-    use std::io::Read;
-    if let Some(mut o) = guard.0.stdout.take() {
-        let _ = o.read_to_string(&mut out);
-    }
-    if let Some(mut e) = guard.0.stderr.take() {
-        let _ = e.read_to_string(&mut err);
-    }
+    let drained = turbine_tests::drain_output(&mut guard.0);
+    let (status, out, err) = turbine_tests::finish_drained(&mut guard.0, drained, timeout);
     let status =
         status.unwrap_or_else(|| panic!("{file} did not finish in {timeout:?}\n{out}\n{err}"));
     assert!(status.success(), "{file} failed: {status}\n{out}\n{err}");
@@ -203,7 +196,7 @@ fn bad_launch_arguments_and_node_parameters() {
     let o = command("turbine")
         .args(["launch", &launch_file("turbine.launch.yaml"), "gamma:=-1"])
         .env("ROS_DOMAIN_ID", "76")
-        .output()
+        .bounded_output()
         .unwrap();
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -235,7 +228,7 @@ fn bad_launch_arguments_and_node_parameters() {
         let o = Command::new(bin_dir().join("regime_controller"))
             .args(&args)
             .env("ROS_DOMAIN_ID", "77")
-            .output()
+            .bounded_output()
             .unwrap();
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
@@ -245,7 +238,7 @@ fn bad_launch_arguments_and_node_parameters() {
     let o = Command::new(bin_dir().join("wind_replay"))
         .args(["--ros-args", "-p", "wind_file:=/nonexistent.csv"])
         .env("ROS_DOMAIN_ID", "77")
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(
         stderr(&o).contains("/nonexistent.csv: cannot read"),
@@ -317,7 +310,7 @@ fn declared_parameters_are_visible_through_the_parameter_services() {
             .arg("param")
             .args(args)
             .env("ROS_DOMAIN_ID", domain)
-            .output()
+            .bounded_output()
             .unwrap()
     };
     let o = param(&["list", "/p/generator_plant"]);

@@ -13,6 +13,7 @@ use std::path::Path;
 use std::process::Stdio;
 #[cfg(feature = "security")]
 use std::time::Duration;
+use turbine_tests::BoundedOutput;
 
 #[cfg(feature = "security")]
 use turbine_tests::{
@@ -71,7 +72,7 @@ fn a_secured_publisher_is_seen_by_its_keystore_only() {
     let mut replay = KillOnDrop(replay);
     let echo = |c: &mut std::process::Command| {
         c.args(["echo", "/wind", "--count", "2", "--timeout", "10"])
-            .output()
+            .bounded_output()
             .unwrap()
     };
     // A participant of the same keystore receives the wind...
@@ -92,7 +93,7 @@ fn a_secured_publisher_is_seen_by_its_keystore_only() {
     // Enforce: a node without its enclave refuses to start, naming the missing file.
     let o = secured("generator_plant", &ks)
         .args(["--ros-args", "-e", "/turbine/generator_plant"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     let e = stderr(&o);
@@ -106,7 +107,7 @@ fn a_secured_publisher_is_seen_by_its_keystore_only() {
     let o = secured("turbine", &ks)
         .env("ROS_SECURITY_STRATEGY", "Permissive")
         .args(["echo", "/nothing", "--timeout", "1"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(stderr(&o).contains("running unsecured"), "{}", stderr(&o));
 }
@@ -138,7 +139,7 @@ fn bad_security_settings_are_named() {
             .envs(vars.iter().copied())
             .env("ROS_DOMAIN_ID", DOMAIN)
             .env_remove("ROS_SECURITY_KEYSTORE")
-            .output()
+            .bounded_output()
             .unwrap();
         assert_eq!(o.status.code(), Some(1), "{vars:?}");
         assert!(stderr(&o).contains(expected), "{vars:?}: {}", stderr(&o));
@@ -164,7 +165,7 @@ fn a_build_without_security_refuses_security_by_name() {
     }
     let o = secured("wind_replay", dir.path())
         .args(["--ros-args", "-e", "/wind_replay"])
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(
@@ -238,7 +239,7 @@ fn keystore_for_launch(dir: &Path, file: &str, expected: usize) -> std::path::Pa
         .arg(launch_file(file))
         .arg(format!("keystore:={}", keystore.display()))
         .env("ROS_DOMAIN_ID", DOMAIN)
-        .output()
+        .bounded_output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
     let e = stderr(&o);
@@ -327,7 +328,7 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
     ] {
         let o = secured("regime_controller", &ks)
             .args(["--ros-args", "-r", "__ns:=/turbine", "-e", enclave])
-            .output()
+            .bounded_output()
             .unwrap();
         assert_eq!(o.status.code(), Some(1), "{enclave}");
         let e = stderr(&o);
@@ -387,7 +388,7 @@ fn a_secured_study_equals_the_unsecured_one_and_strangers_get_nothing_of_it() {
                 "5",
             ])
             .env("ROS_DOMAIN_ID", STUDY_DOMAIN)
-            .output()
+            .bounded_output()
             .unwrap()
     });
 

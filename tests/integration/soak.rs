@@ -10,11 +10,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
+use turbine_tests::BoundedOutput;
 
 use serde_json::Value;
 use turbine_tests::{
-    KillOnDrop, assert_same_study, command, drain_output, head_of, launch_file, processes_with_env,
-    python_readers, wait_timeout,
+    KillOnDrop, assert_same_study, command, drain_output, finish_drained, head_of, launch_file,
+    processes_with_env, python_readers,
 };
 
 const WIND: &str = "la_haute_borne_R80711_2014_10min.csv";
@@ -45,7 +46,7 @@ fn report_of(bag: &Path) -> Value {
         .arg("--quiet")
         .arg("--json")
         .arg(&json)
-        .output()
+        .bounded_output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
@@ -112,10 +113,11 @@ fn consecutive_recorded_studies_lose_nothing_and_leak_nothing() {
                 .spawn()
                 .unwrap(),
         );
-        let (out, err) = drain_output(&mut launch.0);
-        let status = wait_timeout(&mut launch.0, Duration::from_secs(900));
-        let text = format!("{}{}", out.join().unwrap(), err.join().unwrap());
-        let status = status.unwrap_or_else(|| panic!("run {run} ({method}): not within 15 min"));
+        let drained = drain_output(&mut launch.0);
+        let (status, out, err) = finish_drained(&mut launch.0, drained, Duration::from_secs(900));
+        let text = format!("{out}{err}");
+        let status =
+            status.unwrap_or_else(|| panic!("run {run} ({method}): not within 15 min\n{text}"));
         assert!(status.success(), "run {run} ({method}): {status}\n{text}");
         let wall = started.elapsed().as_secs_f64();
 
