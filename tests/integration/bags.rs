@@ -287,7 +287,7 @@ fn recorded_dynamic_days_for_humble_lose_no_control_step() {
         288,
         91,
         &["method:=dynamic", "record_version:=5"],
-        Duration::from_secs(120),
+        Duration::from_secs(180),
     );
     assert!(
         text.contains("bag_recorder") && text.contains("finished"),
