@@ -249,16 +249,16 @@ fn bad_launch_arguments_and_node_parameters() {
 
 #[test]
 fn paced_run_follows_the_wall_clock_and_reports_itself() {
-    // 8 samples of 600 s at 1000 × real time: 4.8 s of wall time. A control period is 1 ms of
-    // wall time: at 3000 × (333 µs) a loaded machine delays commands by several periods, and
-    // the stale MPPT torque can brake the rotor to a standstill (README, paced runs).
+    // 24 samples of 600 s at 3000 × real time: 4.8 s of wall time, a control period 333 µs. On
+    // a loaded machine the controller's first answer came 15 periods late, and a plant that
+    // ran its rotor free until then ended at a standstill (RELIABILITY.md); it waits for it now.
     let t0 = Instant::now();
     let r = launch(
         "turbine.launch.yaml",
         78,
         &[
-            "max_samples:=8".into(),
-            "speedup:=1000".into(),
+            "max_samples:=24".into(),
+            "speedup:=3000".into(),
             "method:=dynamic".into(),
         ],
         Duration::from_secs(60),
@@ -267,21 +267,21 @@ fn paced_run_follows_the_wall_clock_and_reports_itself() {
     assert!(wall > 4.5, "paced run took only {wall} s");
     let x = &r["execution"];
     assert_eq!(x["mode"], "paced");
-    assert_eq!(x["speedup"], 1000.0);
-    assert_eq!(r["wind"]["samples"], 8);
+    assert_eq!(x["speedup"], 3000.0);
+    assert_eq!(r["wind"]["samples"], 24);
     // Real delays, and only the simulated time the plant kept up with (on a loaded machine it
     // integrates less of each sample): never more than the lockstep result, and at least what
     // that coverage gives.
     let coverage = x["time_coverage"].as_f64().unwrap();
     assert!(coverage > 0.2 && coverage <= 1.0, "{coverage}");
-    let lockstep = in_process(8, &["--gamma", "1", "--method", "dynamic"]);
+    let lockstep = in_process(24, &["--gamma", "1", "--method", "dynamic"]);
     let (e, e0) = (
         r["results"][0]["energy_wh"].as_f64().unwrap(),
         lockstep["results"][0]["energy_wh"].as_f64().unwrap(),
     );
     assert!(e <= 1.05 * e0, "{e} vs lockstep {e0}");
     assert!(
-        e >= 0.7 * coverage * e0,
+        e >= 0.8 * coverage * e0,
         "{e} vs lockstep {e0} at coverage {coverage}"
     );
 }

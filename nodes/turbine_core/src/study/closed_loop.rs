@@ -314,6 +314,60 @@ commands:
     }
 
     #[test]
+    fn a_rotor_braked_to_a_standstill_in_wind_is_seen_stopped() {
+        use crate::model::regime::Regime;
+        use crate::model::signals::{PitchMode, TorqueCommand};
+        let turbine = Turbine::paper();
+        let none = FaultScenario::default();
+        let series = days(1);
+        let cut_in = turbine.params().cut_in_wind_speed;
+        let i = (0..series.len())
+            .find(|&i| series.samples[i].value.is_some_and(|v| v > cut_in + 1.0))
+            .expect("a producing sample");
+        let w = wind_input(&series, i, &Extensions::default());
+        let command = |torque_ref| TorqueCommand {
+            regime: Regime::II,
+            torque_ref,
+            pitch: PitchMode::Optimal,
+        };
+        let mut plant = PlantCore::new(&turbine, 1.0, Method::Dynamic, &none)
+            .unwrap()
+            .without_fast_forward();
+        plant.start(&w).unwrap();
+        assert_eq!(plant.stopped_in_wind(), None, "nothing integrated yet");
+        // Without torque the rotor turns on.
+        for _ in 0..5 {
+            plant.tick(&command(0.0)).unwrap();
+            assert_eq!(plant.stopped_in_wind(), None);
+        }
+        // Rated torque held against it (a stale command for a faster rotor) brakes it to 0.
+        let brake = command(-turbine.rated_generator_torque());
+        let mut periods = 0;
+        while plant.stopped_in_wind().is_none() {
+            plant.tick(&brake).unwrap();
+            periods += 1;
+            assert!(periods < 100, "the rotor never stopped");
+        }
+        assert_eq!(plant.stopped_in_wind(), Some(w.true_speed));
+        // And the surface's torque at λ → 0 does not start it again.
+        for _ in 0..50 {
+            plant.tick(&command(0.0)).unwrap();
+        }
+        assert_eq!(plant.stopped_in_wind(), Some(w.true_speed));
+        // Calm wind: a rotor at rest is no finding.
+        let mut calm = w;
+        calm.true_speed = 0.5 * cut_in;
+        let mut plant = PlantCore::new(&turbine, 1.0, Method::Dynamic, &none)
+            .unwrap()
+            .without_fast_forward();
+        plant.start(&calm).unwrap();
+        for _ in 0..50 {
+            plant.tick(&brake).unwrap();
+        }
+        assert_eq!(plant.stopped_in_wind(), None);
+    }
+
+    #[test]
     fn a_plant_refuses_the_other_methods_whole_sample() {
         let turbine = Turbine::paper();
         let none = FaultScenario::default();

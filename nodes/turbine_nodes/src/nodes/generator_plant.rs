@@ -18,7 +18,7 @@ use crate::{
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
 use turbine_core::model::plant::PlantParams;
-use turbine_core::model::signals::{PitchMode, TorqueCommand};
+use turbine_core::model::signals::TorqueCommand;
 use turbine_core::parameter_struct;
 use turbine_core::study::Method;
 use turbine_core::study::graph::{EnergyOut, PlantCore, PlantStep, StateOut, WindInput};
@@ -257,6 +257,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let mut queue: VecDeque<WindInput> = VecDeque::new();
     // Paced dynamic: the latest command (zero-order hold) and the step timer.
     let mut latest_cmd: Option<TorqueCommand> = None;
+    // Paced dynamic: the state the latest command answered, and whether a standstill was said.
+    let mut latest_key: Option<(u64, u32)> = None;
+    let mut standstill_warned = false;
     let period = if study.paced() {
         Duration::try_from_secs_f64(turbine.params().control_period / study.speedup)
             .ok()
@@ -314,6 +317,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 let cmd = command_of(&c).ok_or_else(|| anyhow!("torque command {}/{} has unknown regime {} or pitch mode {}", c.sequence, c.step, c.regime, c.pitch_mode))?;
                 if paced_dynamic {
                     latest_cmd = Some(cmd);
+                    latest_key = Some((c.sequence, c.step));
                     continue;
                 }
                 let step = core.command((c.sequence, c.step), &cmd, c.torque_scale)?;
@@ -324,14 +328,17 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             }
             _ = timer.tick(), if paced_dynamic => {
                 gate.admit(&out.published, &node, &mut peers).await?;
-                // Real communication delay: the last command received is applied.
-                let cmd = latest_cmd.unwrap_or(TorqueCommand {
-                    regime: turbine_core::model::regime::Regime::I,
-                    torque_ref: 0.0,
-                    pitch: PitchMode::Optimal,
-                });
+                // Real communication delay: the last command received is applied. Before the
+                // controller's first answer the converter has no reference and the plant does
+                // not run (that time is not covered): a rotor left free until then would race
+                // ahead of the states the controller answers first.
+                let Some(cmd) = latest_cmd else { continue };
                 if let Some(step) = core.tick(&cmd)? {
                     out.step(&core, &step)?;
+                }
+                if !standstill_warned && let Some(wind) = core.stopped_in_wind() {
+                    standstill_warned = true;
+                    node.warn(&standstill(wind, latest_key, core.awaiting(), study.speedup, &turbine));
                 }
             }
             _ = watch::until(peers.deadline()) => return Err(peers.lost()),
@@ -352,9 +359,54 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     }
 }
 
+/// What a paced plant says once when its rotor stands still in wind above cut-in: how old the
+/// command it applies is, and what a control period lasts at this speed-up (README, paced runs).
+fn standstill(
+    wind: f64,
+    answered: Option<(u64, u32)>,
+    now: Option<(u64, u32)>,
+    speedup: f64,
+    turbine: &Turbine,
+) -> String {
+    let period = turbine.params().control_period;
+    let age = match (answered, now) {
+        (Some((s, answered)), Some((n, now))) if s == n => {
+            format!(
+                "answers the state of {} control period(s) ago",
+                now.saturating_sub(answered)
+            )
+        }
+        (Some((s, _)), Some((n, _))) => format!("answers a state of sample {s} (now {n})"),
+        _ => "none has come: no torque".to_string(),
+    };
+    format!(
+        "the rotor stands still in {wind:.2} m/s of wind (with Slootweg's c_P, whose torque \
+         vanishes as λ → 0, it does not start again): the torque command applied {age}; paced at {speedup} x real time a control period lasts {:.3} ms \
+         of wall time, and commands that late brake the rotor (a lower speedup:=, or lockstep, \
+         keeps them in step)",
+        1000.0 * period / speedup
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_standstill_is_said_with_the_commands_age_and_the_wall_period() {
+        let turbine = Turbine::paper();
+        let m = standstill(6.78, Some((6, 300)), Some((6, 337)), 3000.0, &turbine);
+        assert!(m.contains("6.78 m/s"), "{m}");
+        assert!(m.contains("37 control period(s) ago"), "{m}");
+        assert!(m.contains("lasts 0.333 ms"), "{m}");
+        let m = standstill(6.78, Some((4, 590)), Some((6, 3)), 3000.0, &turbine);
+        assert!(m.contains("a state of sample 4 (now 6)"), "{m}");
+        let m = standstill(6.78, None, Some((0, 3)), 1000.0, &turbine);
+        assert!(
+            m.contains("none has come: no torque") && m.contains("1.000 ms"),
+            "{m}"
+        );
+    }
 
     #[test]
     fn acknowledgements_drop_the_states_published_up_to_the_acknowledged_one() {

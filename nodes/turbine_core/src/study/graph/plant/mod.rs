@@ -135,6 +135,17 @@ impl PlantCore {
         Some((a.wind.sequence, a.step))
     }
 
+    /// The wind \[m/s\] of the sample under way if its rotor stands still although that wind is
+    /// above cut-in: braked to a standstill (in a paced run, by torque commands that came
+    /// periods late). With Slootweg's c_P, whose torque vanishes as λ → 0, it never starts again.
+    pub fn stopped_in_wind(&self) -> Option<f64> {
+        let a = self.active.front()?;
+        let state = self.carried?;
+        let cut_in = self.plant.turbine().params().cut_in_wind_speed;
+        (state.generator_speed <= 0.0 && a.wind.valid && a.wind.true_speed > cut_in)
+            .then_some(a.wind.true_speed)
+    }
+
     #[inline]
     fn faults(&mut self) -> &mut TurbineFaults {
         let (scenario, rated_torque) = (&self.scenario, self.rated_torque);
