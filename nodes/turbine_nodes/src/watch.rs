@@ -100,7 +100,9 @@ const GAPS: usize = 32;
 
 impl BookingWatch {
     /// Until the first booking the study may take `startup_s` (discovery, late nodes); then
-    /// `peer_s` plus twice the longest recent gap between bookings. 0 switches either off.
+    /// `peer_s` plus twice the longest recent gap between bookings, but never more than
+    /// `startup_s` between two bookings (a pace that keeps slowing down would otherwise
+    /// stretch the allowance without end). 0 switches either off.
     pub fn new(startup_s: f64, peer_s: f64, now: Instant) -> Self {
         let d = |s: f64| (s > 0.0).then(|| Duration::from_secs_f64(s));
         BookingWatch {
@@ -129,7 +131,8 @@ impl BookingWatch {
             None => Some(self.started + self.startup?),
             Some(last) => {
                 let gap = self.gaps.iter().max().copied().unwrap_or_default();
-                Some(last + self.peer? + 2 * gap)
+                let allowed = self.peer? + 2 * gap;
+                Some(last + self.startup.map_or(allowed, |cap| allowed.min(cap)))
             }
         }
     }
@@ -224,6 +227,27 @@ mod tests {
         }
         let last = t0 + s(32) + Duration::from_millis(10 * GAPS as u64);
         assert_eq!(w.deadline(), Some(last + s(5) + Duration::from_millis(20)));
+    }
+
+    #[test]
+    fn a_pace_that_keeps_slowing_down_is_allowed_the_startup_time_at_most() {
+        let t0 = Instant::now();
+        let s = Duration::from_secs;
+        let mut w = BookingWatch::new(120.0, 5.0, t0);
+        // Each gap as long as the last allowance: without a cap, 5 + 2 × gap grows for ever.
+        let mut t = t0;
+        w.booked(t);
+        for _ in 0..10 {
+            t = w.deadline().unwrap() - Duration::from_millis(1);
+            w.booked(t);
+        }
+        assert_eq!(w.allowed(), s(120));
+        assert_eq!(w.deadline(), Some(t + s(120)));
+        // Without a start-up limit the pace alone sets it.
+        let mut w = BookingWatch::new(0.0, 5.0, t0);
+        w.booked(t0);
+        w.booked(t0 + s(100));
+        assert_eq!(w.allowed(), s(205));
     }
 
     #[test]

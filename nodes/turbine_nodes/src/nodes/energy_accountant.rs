@@ -48,8 +48,9 @@ parameter_struct! {
         progress_every: i64 = 8,
         /// In lockstep: fail, naming the turbines behind, when the first sample has not been
         /// booked after this many seconds (a node that never started, a writer discovery never
-        /// matched); 0: wait forever. Once samples are booked, the study's `peer_timeout`
-        /// applies. Paced runs wait for the clock and are not watched.
+        /// matched); 0: wait forever. Once samples are booked, the study's `peer_timeout` plus
+        /// twice the longest recent gap between bookings applies, capped at this. Paced runs
+        /// wait for the clock and are not watched.
         stall_timeout: f64 = 120.0,
     }
 }
