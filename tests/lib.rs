@@ -28,7 +28,9 @@ pub fn python() -> &'static Path {
         let out = Command::new("bash")
             .arg(&script)
             .current_dir(workspace_root())
-            .bounded_output()
+            // Unbounded here: on a fresh machine it installs from PyPI (`scripts/test` runs it
+            // before the tests; nextest's slow-timeout bounds a test that waits on it).
+            .output()
             .expect("bash runs");
         assert!(
             out.status.success(),
