@@ -611,7 +611,16 @@ fn supervise(
     }
     loop {
         if interrupted.load(Ordering::SeqCst) {
-            console.err("[launch] interrupted: stopping every process");
+            // Which processes were still at work says where a run that never ended stood.
+            let still: Vec<&str> = running
+                .iter()
+                .filter(|r| r.status.is_none())
+                .map(|r| r.label.as_str())
+                .collect();
+            console.err(&format!(
+                "[launch] interrupted: stopping every process (still running: {})",
+                still.join(", ")
+            ));
             stop_all(&mut running, console);
             bail!("interrupted");
         }

@@ -510,7 +510,7 @@ fn stalled(books: &[Books], done: u64, total: u64, monitor: bool, watch: &Bookin
     }
     let pace = format!(
         "no sample booked for {allowed:.1} s in lockstep ({done} of {total} done; parameter \
-         `peer_timeout` plus twice the study's recent pace)"
+         `peer_timeout` plus twice the study's recent pace, at most `stall_timeout`)"
     );
     if furthest > done {
         format!(
