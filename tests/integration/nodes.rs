@@ -20,6 +20,16 @@ const FORTNIGHT: usize = 2016;
 
 /// Runs `turbine launch FILE args…` on its own domain; returns the report.
 pub(crate) fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> Value {
+    launch_with_output(file, domain, args, timeout).0
+}
+
+/// As [`launch`], with the launch's standard output and error.
+fn launch_with_output(
+    file: &str,
+    domain: u32,
+    args: &[String],
+    timeout: Duration,
+) -> (Value, String) {
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report.json");
     let mut cmd = command("turbine");
@@ -38,7 +48,8 @@ pub(crate) fn launch(file: &str, domain: u32, args: &[String], timeout: Duration
         status.unwrap_or_else(|| panic!("{file} did not finish in {timeout:?}\n{out}\n{err}"));
     assert!(status.success(), "{file} failed: {status}\n{out}\n{err}");
     assert!(out.contains("Table II"), "{out}");
-    serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap()
+    let r = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    (r, format!("{out}{err}"))
 }
 
 pub(crate) fn in_process(rows: usize, extra: &[&str]) -> Value {
@@ -284,6 +295,49 @@ fn paced_run_follows_the_wall_clock_and_reports_itself() {
         e >= 0.8 * coverage * e0,
         "{e} vs lockstep {e0} at coverage {coverage}"
     );
+}
+
+#[test]
+fn a_rotor_braked_to_a_standstill_is_named_and_booked_as_in_process() {
+    // Every command 15 control periods late: the stale MPPT torque brakes the rotor to a
+    // standstill it never leaves (README, faults), within the first hour.
+    let dir = tempfile::tempdir().unwrap();
+    let faults = dir.path().join("delay.yaml");
+    std::fs::write(&faults, "seed: 1\ncommands:\n  delay_steps: 15\n").unwrap();
+    let faults = faults.to_str().unwrap();
+    let (r, out) = launch_with_output(
+        "turbine.launch.yaml",
+        37,
+        &[
+            "max_samples:=12".into(),
+            "method:=dynamic".into(),
+            format!("faults:={faults}"),
+        ],
+        Duration::from_secs(120),
+    );
+    let warning = out
+        .lines()
+        .find(|l| l.contains("the rotor stands still in"))
+        .unwrap_or_else(|| panic!("no standstill named:\n{out}"));
+    assert!(
+        warning.contains("[WARN]") && warning.contains("generator_plant"),
+        "{warning}"
+    );
+    assert!(
+        warning.contains("delays by 15 control period(s)"),
+        "{warning}"
+    );
+    let alone = in_process(
+        12,
+        &["--gamma", "1", "--method", "dynamic", "--faults", faults],
+    );
+    assert_results_match(&r, &alone, 1e-9);
+    // Nothing like it without the delay.
+    let e = r["results"][0]["energy_wh"].as_f64().unwrap();
+    let e0 = in_process(12, &["--gamma", "1", "--method", "dynamic"])["results"][0]["energy_wh"]
+        .as_f64()
+        .unwrap();
+    assert!(e < 0.5 * e0, "{e} vs {e0} without the delay");
 }
 
 #[test]

@@ -201,6 +201,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let op = plant_params.validate(&turbine)?;
     let gamma = plant_params.gamma;
     let scenario = study.scenario()?;
+    let delay_steps = scenario.commands.delay_steps;
     // What can be checked without the wind data (the accountant checks the times).
     scenario.validate_model(&turbine, &[gamma])?;
     let mut core = PlantCore::new(&turbine, gamma, method, &scenario)?;
@@ -321,6 +322,13 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                     continue;
                 }
                 let step = core.command((c.sequence, c.step), &cmd, c.torque_scale)?;
+                if method == Method::Dynamic
+                    && !standstill_warned
+                    && let Some(wind) = core.stopped_in_wind()
+                {
+                    standstill_warned = true;
+                    node.warn(&standstill(wind, &lockstep_cause(delay_steps)));
+                }
                 if out.step(&core, &step)? && method == Method::Dynamic {
                     start_next(&mut core, &mut queue)?;
                 }
@@ -338,7 +346,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 }
                 if !standstill_warned && let Some(wind) = core.stopped_in_wind() {
                     standstill_warned = true;
-                    node.warn(&standstill(wind, latest_key, core.awaiting(), study.speedup, &turbine));
+                    let cause = paced_cause(latest_key, core.awaiting(), study.speedup, &turbine);
+                    node.warn(&standstill(wind, &cause));
                 }
             }
             _ = watch::until(peers.deadline()) => return Err(peers.lost()),
@@ -359,33 +368,48 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     }
 }
 
-/// What a paced plant says once when its rotor stands still in wind above cut-in: how old the
-/// command it applies is, and what a control period lasts at this speed-up (README, paced runs).
-fn standstill(
-    wind: f64,
+/// What a plant says once when its rotor stands still in wind above cut-in, with `cause`.
+fn standstill(wind: f64, cause: &str) -> String {
+    format!(
+        "the rotor stands still in {wind:.2} m/s of wind (with Slootweg's c_P, whose torque \
+         vanishes as λ → 0, it does not start again): {cause}"
+    )
+}
+
+/// A paced plant's cause: how old the command it applies is, and what a control period lasts
+/// at this speed-up (README, paced runs).
+fn paced_cause(
     answered: Option<(u64, u32)>,
     now: Option<(u64, u32)>,
     speedup: f64,
     turbine: &Turbine,
 ) -> String {
-    let period = turbine.params().control_period;
     let age = match (answered, now) {
-        (Some((s, answered)), Some((n, now))) if s == n => {
-            format!(
-                "answers the state of {} control period(s) ago",
-                now.saturating_sub(answered)
-            )
-        }
+        (Some((s, answered)), Some((n, now))) if s == n => format!(
+            "answers the state of {} control period(s) ago",
+            now.saturating_sub(answered)
+        ),
         (Some((s, _)), Some((n, _))) => format!("answers a state of sample {s} (now {n})"),
         _ => "none has come: no torque".to_string(),
     };
+    let wall_ms = 1000.0 * turbine.params().control_period / speedup;
     format!(
-        "the rotor stands still in {wind:.2} m/s of wind (with Slootweg's c_P, whose torque \
-         vanishes as λ → 0, it does not start again): the torque command applied {age}; paced at {speedup} x real time a control period lasts {:.3} ms \
-         of wall time, and commands that late brake the rotor (a lower speedup:=, or lockstep, \
-         keeps them in step)",
-        1000.0 * period / speedup
+        "the torque command applied {age}; paced at {speedup} x real time a control period \
+         lasts {wall_ms:.3} ms of wall time, and commands that late brake the rotor (a lower \
+         speedup:=, or lockstep, keeps them in step)"
     )
+}
+
+/// A lockstep plant's cause: the scenario's command delay, if it has one (README, faults).
+fn lockstep_cause(delay_steps: usize) -> String {
+    if delay_steps > 0 {
+        format!(
+            "braked by torque commands that the fault scenario delays by {delay_steps} control \
+             period(s) (commands.delay_steps)"
+        )
+    } else {
+        "braked by its torque commands".to_string()
+    }
 }
 
 #[cfg(test)]
@@ -393,19 +417,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_standstill_is_said_with_the_commands_age_and_the_wall_period() {
+    fn a_standstill_is_said_with_its_cause() {
         let turbine = Turbine::paper();
-        let m = standstill(6.78, Some((6, 300)), Some((6, 337)), 3000.0, &turbine);
-        assert!(m.contains("6.78 m/s"), "{m}");
+        let m = standstill(
+            6.78,
+            &paced_cause(Some((6, 300)), Some((6, 337)), 3000.0, &turbine),
+        );
+        assert!(
+            m.contains("6.78 m/s") && m.contains("does not start again"),
+            "{m}"
+        );
         assert!(m.contains("37 control period(s) ago"), "{m}");
         assert!(m.contains("lasts 0.333 ms"), "{m}");
-        let m = standstill(6.78, Some((4, 590)), Some((6, 3)), 3000.0, &turbine);
+        let m = paced_cause(Some((4, 590)), Some((6, 3)), 3000.0, &turbine);
         assert!(m.contains("a state of sample 4 (now 6)"), "{m}");
-        let m = standstill(6.78, None, Some((0, 3)), 1000.0, &turbine);
+        let m = paced_cause(None, Some((0, 3)), 1000.0, &turbine);
         assert!(
             m.contains("none has come: no torque") && m.contains("1.000 ms"),
             "{m}"
         );
+        assert!(lockstep_cause(15).contains("delays by 15 control period(s)"));
+        assert_eq!(lockstep_cause(0), "braked by its torque commands");
     }
 
     #[test]
