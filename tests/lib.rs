@@ -62,24 +62,19 @@ pub fn drain_output(
     std::thread::JoinHandle<String>,
     std::thread::JoinHandle<String>,
 ) {
-    fn text(bytes: std::thread::JoinHandle<Vec<u8>>) -> std::thread::JoinHandle<String> {
-        std::thread::spawn(move || String::from_utf8_lossy(&bytes.join().unwrap()).into_owned())
+    fn text(r: Option<impl std::io::Read + Send + 'static>) -> std::thread::JoinHandle<String> {
+        std::thread::spawn(move || String::from_utf8_lossy(&read_all(r)).into_owned())
     }
-    (
-        text(read_to_end(child.stdout.take())),
-        text(read_to_end(child.stderr.take())),
-    )
+    (text(child.stdout.take()), text(child.stderr.take()))
 }
 
-/// Reads `r` (if any) to its end on a thread of its own.
-fn read_to_end(r: Option<impl std::io::Read + Send + 'static>) -> std::thread::JoinHandle<Vec<u8>> {
-    std::thread::spawn(move || {
-        let mut bytes = Vec::new();
-        if let Some(mut r) = r {
-            let _ = r.read_to_end(&mut bytes);
-        }
-        bytes
-    })
+/// Everything `r` (if any) gives, to its end.
+fn read_all(r: Option<impl std::io::Read>) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    if let Some(mut r) = r {
+        let _ = r.read_to_end(&mut bytes);
+    }
+    bytes
 }
 
 /// Sends each line of `reader` to `tx`, from a thread of its own, to the end of the stream
@@ -447,9 +442,10 @@ impl BoundedOutput for Command {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()?;
+        let (out, err) = (child.stdout.take(), child.stderr.take());
         let (out, err) = (
-            read_to_end(child.stdout.take()),
-            read_to_end(child.stderr.take()),
+            std::thread::spawn(move || read_all(out)),
+            std::thread::spawn(move || read_all(err)),
         );
         let status = wait_or_stop(&mut child, TOOL_RUN_LIMIT);
         let (stdout, stderr) = (out.join().unwrap(), err.join().unwrap());

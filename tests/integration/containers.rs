@@ -13,31 +13,11 @@ use turbine_tests::{
     stdout, wait_timeout,
 };
 
-use crate::nodes::{MONTH, check_execution, in_process};
+use crate::nodes::{MONTH, check_execution, in_process, launch_with_output};
 
-/// Runs `turbine launch FILE args…` on its own domain; returns the report and the launcher's
-/// stdout.
+/// `turbine launch FILE args…` on its own domain: the report and the launcher's stdout.
 fn launch(file: &str, domain: u32, args: &[String], timeout: Duration) -> (Value, String) {
-    let dir = tempfile::tempdir().unwrap();
-    let report = dir.path().join("report.json");
-    let child = command("turbine")
-        .arg("launch")
-        .arg(launch_file(file))
-        .args(args)
-        .arg(format!("report:={}", report.display()))
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut guard = KillOnDrop(child);
-    let drained = turbine_tests::drain_output(&mut guard.0);
-    let (status, out, err) = turbine_tests::finish_drained(&mut guard.0, drained, timeout);
-    let status =
-        status.unwrap_or_else(|| panic!("{file} did not finish in {timeout:?}\n{out}\n{err}"));
-    assert!(status.success(), "{file} failed: {status}\n{out}\n{err}");
-    assert!(out.contains("Table II"), "{out}");
-    let r = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (r, out, _) = launch_with_output(file, domain, args, timeout);
     (r, out)
 }
 

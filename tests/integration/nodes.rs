@@ -23,13 +23,13 @@ pub(crate) fn launch(file: &str, domain: u32, args: &[String], timeout: Duration
     launch_with_output(file, domain, args, timeout).0
 }
 
-/// As [`launch`], with the launch's standard output and error.
-fn launch_with_output(
+/// As [`launch`], with the launcher's standard output and its standard error.
+pub(crate) fn launch_with_output(
     file: &str,
     domain: u32,
     args: &[String],
     timeout: Duration,
-) -> (Value, String) {
+) -> (Value, String, String) {
     let dir = tempfile::tempdir().unwrap();
     let report = dir.path().join("report.json");
     let mut cmd = command("turbine");
@@ -49,7 +49,7 @@ fn launch_with_output(
     assert!(status.success(), "{file} failed: {status}\n{out}\n{err}");
     assert!(out.contains("Table II"), "{out}");
     let r = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    (r, format!("{out}{err}"))
+    (r, out, err)
 }
 
 pub(crate) fn in_process(rows: usize, extra: &[&str]) -> Value {
@@ -305,7 +305,7 @@ fn a_rotor_braked_to_a_standstill_is_named_and_booked_as_in_process() {
     let faults = dir.path().join("delay.yaml");
     std::fs::write(&faults, "seed: 1\ncommands:\n  delay_steps: 15\n").unwrap();
     let faults = faults.to_str().unwrap();
-    let (r, out) = launch_with_output(
+    let (r, out, err) = launch_with_output(
         "turbine.launch.yaml",
         37,
         &[
@@ -315,6 +315,7 @@ fn a_rotor_braked_to_a_standstill_is_named_and_booked_as_in_process() {
         ],
         Duration::from_secs(120),
     );
+    let out = format!("{out}{err}");
     let warning = out
         .lines()
         .find(|l| l.contains("the rotor stands still in"))
