@@ -1,7 +1,8 @@
 # The controller, plant and (with `monitor`) torque monitor of one turbine of a fleet composed in
 # one process (one DDS participant instead of three): a `turbine_container` named `<turbine>_container` at `/`, holding
 # `/<turbine>/regime_controller` and `/<turbine>/generator_plant` with the same parameters and
-# remaps as gamma_turbine.launch.yaml gives the two separate processes. For paper_study.launch.yaml
+# remaps as gamma_turbine.launch.yaml gives the two separate processes; with `intra_process` (the
+# default) they hand each other their samples within the process (rclcpp's use_intra_process_comms). For paper_study.launch.yaml
 # (include it at the root, not inside a pushed namespace).
 launch:
 - arg: {name: turbine, description: "the turbine's namespace, e.g. gamma_0_9"}
@@ -13,6 +14,7 @@ launch:
 - arg: {name: speedup, default: "0"}
 - arg: {name: params_file, default: "$(dirname)/params/turbine.params.yaml"}
 - arg: {name: record, default: "", description: "bag being recorded of the study (the nodes then wait for the recorder)"}
+- arg: {name: intra_process, default: "true", description: "true: the composed nodes hand each other their samples within the process (rclcpp's use_intra_process_comms), off DDS; outside readers still get them over DDS"}
 # With the monitor (three nodes) or without it (two): launch_ros has no condition on a
 # composable_node, so the container is declared twice.
 - node_container:
@@ -27,6 +29,7 @@ launch:
       plugin: turbine_nodes::RegimeController
       name: regime_controller
       namespace: "$(var turbine)"
+      extra_arg: [{name: use_intra_process_comms, value: "$(var intra_process)"}]
       param:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}
@@ -43,6 +46,7 @@ launch:
       plugin: turbine_nodes::GeneratorPlant
       name: generator_plant
       namespace: "$(var turbine)"
+      extra_arg: [{name: use_intra_process_comms, value: "$(var intra_process)"}]
       param:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}
@@ -60,6 +64,7 @@ launch:
       plugin: turbine_nodes::TorqueMonitor
       name: torque_monitor
       namespace: "$(var turbine)"
+      extra_arg: [{name: use_intra_process_comms, value: "$(var intra_process)"}]
       param:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}
@@ -83,6 +88,7 @@ launch:
       plugin: turbine_nodes::RegimeController
       name: regime_controller
       namespace: "$(var turbine)"
+      extra_arg: [{name: use_intra_process_comms, value: "$(var intra_process)"}]
       param:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}
@@ -99,6 +105,7 @@ launch:
       plugin: turbine_nodes::GeneratorPlant
       name: generator_plant
       namespace: "$(var turbine)"
+      extra_arg: [{name: use_intra_process_comms, value: "$(var intra_process)"}]
       param:
       - {from: "$(var params_file)"}
       - {name: use_sim_time, value: true}

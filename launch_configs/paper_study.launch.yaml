@@ -24,6 +24,7 @@ launch:
 - arg: {name: foxglove, default: "false", description: "true: serve the topics to Foxglove (WebSocket, foxglove.sdk.v1) for a live view"}
 - arg: {name: foxglove_port, default: "8765", description: "TCP port of the Foxglove WebSocket server (on 127.0.0.1)"}
 - arg: {name: composition, default: "true", description: "true: each turbine's controller and plant in one turbine_container process; false: every node its own process"}
+- arg: {name: intra_process, default: "true", description: "with composition: true: a turbine's composed nodes hand each other their samples within the process (use_intra_process_comms), off DDS; false: over DDS"}
 - node:
     pkg: turbine_nodes
     exec: wind_replay
@@ -91,7 +92,7 @@ launch:
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_1_0}, {name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_1_0}, {name: gamma, value: "1.0"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}, {name: intra_process, value: "$(var intra_process)"}]
 - group:
     unless: "$(var composition)"
     children:
@@ -102,7 +103,7 @@ launch:
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_0_9}, {name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_0_9}, {name: gamma, value: "0.9"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}, {name: intra_process, value: "$(var intra_process)"}]
 - group:
     unless: "$(var composition)"
     children:
@@ -113,7 +114,7 @@ launch:
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_0_8}, {name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_0_8}, {name: gamma, value: "0.8"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}, {name: intra_process, value: "$(var intra_process)"}]
 - group:
     unless: "$(var composition)"
     children:
@@ -124,7 +125,7 @@ launch:
 - include:
     if: "$(var composition)"
     file: "$(dirname)/gamma_turbine_container.launch.yaml"
-    arg: [{name: turbine, value: gamma_0_7}, {name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}]
+    arg: [{name: turbine, value: gamma_0_7}, {name: gamma, value: "0.7"}, {name: method, value: "$(var method)"}, {name: monitor, value: "$(var monitor)"}, {name: compensate, value: "$(var compensate)"}, {name: faults, value: "$(var faults)"}, {name: speedup, value: "$(var speedup)"}, {name: params_file, value: "$(var params_file)"}, {name: record, value: "$(var record)"}, {name: intra_process, value: "$(var intra_process)"}]
 - group:
     unless: "$(var composition)"
     children:

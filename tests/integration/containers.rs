@@ -52,7 +52,7 @@ fn assert_energies_match(a: &Value, b: &Value, tol: f64) {
 #[test]
 fn paper_study_composed_equals_separate_processes() {
     let month = format!("max_samples:={MONTH}");
-    let (composed, out_c) = launch(
+    let (composed, out_c, err_c) = launch_with_output(
         "paper_study.launch.yaml",
         100,
         std::slice::from_ref(&month),
@@ -78,7 +78,16 @@ fn paper_study_composed_equals_separate_processes() {
             out_c.contains(&format!("[launch] started /{ns}_container (pid ")),
             "{out_c}"
         );
+        // The composed nodes hand each other their samples within the process (the default).
+        assert!(
+            err_c.contains(&format!(
+                "[{ns}_container]: intra-process delivery of /diagnostics, /{ns}/gamma_estimate, \
+                 /{ns}/generator_state, /{ns}/monitor_sample, /{ns}/sample_energy, /{ns}/torque_command"
+            )),
+            "{err_c}"
+        );
     }
+    assert!(!out_s.contains("intra-process delivery"), "{out_s}");
     check_execution(&composed, 4, "graph");
     check_execution(&separate, 4, "graph");
     assert_eq!(composed["wind"]["samples"], MONTH as u64);
@@ -370,11 +379,11 @@ fn dry_run_prints_the_container_command_line() {
         .unwrap_or_else(|| panic!("{out}"));
     assert!(line.contains("exec: \"turbine_container\""), "{line}");
     assert!(
-        line.contains("--ros-args -r __node:=gamma_0_9_container -- --load turbine_nodes::RegimeController --ros-args -r __node:=regime_controller -r __ns:=/gamma_0_9 --params-file "),
+        line.contains("--ros-args -r __node:=gamma_0_9_container -- --load turbine_nodes::RegimeController --extra-arg use_intra_process_comms:=true --ros-args -r __node:=regime_controller -r __ns:=/gamma_0_9 --params-file "),
         "{line}"
     );
     assert!(
-        line.contains("-- --load turbine_nodes::GeneratorPlant --ros-args -r __node:=generator_plant -r __ns:=/gamma_0_9 "),
+        line.contains("-- --load turbine_nodes::GeneratorPlant --extra-arg use_intra_process_comms:=true --ros-args -r __node:=generator_plant -r __ns:=/gamma_0_9 "),
         "{line}"
     );
     assert!(

@@ -65,10 +65,15 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
         &["composition:=false", "monitor:=false"],
         &in_process(rows, &["--no-monitor"]),
     );
-    // Composed, a reader gets what a writer of its own participant publishes only by
+    // Composed with intra-process delivery (the default), a turbine's nodes hand each other
+    // their samples within the process: no multicast needed.
+    run(&["composition:=true"], &in_process(rows, &[]));
+    // Composed over DDS, a reader gets what a writer of its own participant publishes only by
     // multicast (RustDDS 0.15.1 has no in-process path): refused without it, and with
-    // MULTICAST on `lo`, as the containers need, the study runs.
-    let refused = launch(&["composition:=true"]).bounded_output().unwrap();
+    // MULTICAST on `lo`, as the containers then need, the study runs.
+    let refused = launch(&["composition:=true", "intra_process:=false"])
+        .bounded_output()
+        .unwrap();
     assert_eq!(refused.status.code(), Some(1), "{}", stderr(&refused));
     assert!(
         stderr(&refused).contains("composed nodes in one process need multicast"),
@@ -76,7 +81,10 @@ fn paper_study_works_where_loopback_without_multicast_is_the_only_interface() {
         stderr(&refused)
     );
     ns.run(&["ip", "link", "set", "lo", "multicast", "on"]);
-    run(&["composition:=true"], &in_process(rows, &[]));
+    run(
+        &["composition:=true", "intra_process:=false"],
+        &in_process(rows, &[]),
+    );
 }
 
 /// Packets `dev` of `ns` has sent.

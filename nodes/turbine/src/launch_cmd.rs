@@ -566,7 +566,11 @@ pub fn run(file: &Path, args: &[String], options: &Options) -> Result<()> {
     };
     // Refuse a plan whose participants could not all meet, before anything starts.
     let participants = plan.processes.len() + usize::from(progress_shown(options));
-    let containers = plan.processes.iter().filter(|p| p.is_container()).count();
+    let containers = plan
+        .processes
+        .iter()
+        .filter(|p| p.composed_over_dds())
+        .count();
     Discovery::from_env()
         .and_then(|d| d.check_participants(participants, containers))
         .with_context(|| format!("{}", file.display()))?;

@@ -4,13 +4,14 @@
 //! participants per host over loopback; composed, the paper study needs 6 instead of 10.
 //!
 //! Command line: the container's own ROS arguments, then one `--load PLUGIN` block per node with
-//! that node's ROS arguments (each block ends at the next `--load`; a `--` closing a
-//! `--ros-args` block is optional):
+//! that node's load options (`--extra-arg NAME:=VALUE`, launch_ros' `extra_arguments`) and ROS
+//! arguments (each block ends at the next `--load`; a `--` closing a `--ros-args` block is
+//! optional):
 //!
 //! ```text
 //! turbine_container [--ros-args -r __node:=NAME -r __ns:=/NS …] \
 //!     -- --load turbine_nodes::RegimeController --ros-args -r __node:=regime_controller -r __ns:=/gamma_0_9 --params-file F -r wind:=/wind \
-//!     -- --load turbine_nodes::GeneratorPlant --ros-args -r __node:=generator_plant -r __ns:=/gamma_0_9 -p gamma:=0.9
+//!     -- --load turbine_nodes::GeneratorPlant --extra-arg use_intra_process_comms:=true --ros-args -r __node:=generator_plant -r __ns:=/gamma_0_9 -p gamma:=0.9
 //! turbine_container --list        # the plugins (plugins::PLUGINS)
 //! ```
 //!
@@ -29,21 +30,26 @@
 //!   exit 1), except the nodes that handle their signals (the bag recorder finishes its bag).
 //!   Unlike a lone node process, a container does not die of SIGTERM's default action: it
 //!   handles it, for the recorder's sake, and stops like on Ctrl-C.
-//! - RustDDS has no in-process path: the composed nodes hear each other over UDP multicast, so a
-//!   host whose only interface is `lo` without MULTICAST needs `ip link set lo multicast on`
-//!   (or separate processes).
+//! - The load option `use_intra_process_comms:=true` (rclcpp's) hands the samples of the nodes
+//!   that set it to each other within the process, off DDS (`turbine_ros::intra_process`: which
+//!   topics, and what an outside publisher on them then misses); the container logs the topics.
+//!   Without it, RustDDS having no in-process path, the composed nodes hear each other over UDP
+//!   multicast, so a host whose only interface is `lo` without MULTICAST needs
+//!   `ip link set lo multicast on` (or separate processes).
 //! - Not implemented: the `_container/load_node` / `unload_node` / `list_nodes` services by which
 //!   `ros2 launch` (launch_ros' `LoadComposableNodes`) and `ros2 component load` load nodes into
 //!   a running `component_container`; here the nodes are given on the command line (which
 //!   `turbine launch` does for a launch file's `node_container`).
 
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context as _, anyhow};
 use futures::StreamExt;
 use futures::stream::FuturesUnordered;
 use turbine_ros::args::RosArgs;
+use turbine_ros::intra_process::{self, IntraProcess};
 use turbine_ros::names::NodeIdentity;
 use turbine_ros::node::{NodeHost, RosNode, own_context};
 
@@ -64,6 +70,10 @@ pub struct Composed {
     pub args: RosArgs,
     /// Its fully qualified name (from `__ns` and `__node`, else the plugin's executable name).
     pub label: String,
+    /// Its name and namespace.
+    pub identity: NodeIdentity,
+    /// The load option `use_intra_process_comms` (`--extra-arg use_intra_process_comms:=true`).
+    pub intra_process: bool,
 }
 
 /// A parsed container command line.
@@ -85,7 +95,7 @@ pub enum Request {
 /// The usage text, with the plugin registry.
 pub fn usage() -> String {
     let mut s = String::from(
-        "usage: turbine_container [--ros-args CONTAINER_ROS_ARGS…] -- --load PLUGIN [--ros-args NODE_ROS_ARGS…] [-- --load PLUGIN …]\n       turbine_container --list\n\nplugins:\n",
+        "usage: turbine_container [--ros-args CONTAINER_ROS_ARGS…] -- --load PLUGIN [--extra-arg use_intra_process_comms:=true] [--ros-args NODE_ROS_ARGS…] [-- --load PLUGIN …]\n       turbine_container --list\n\nplugins:\n",
     );
     for p in plugins::PLUGINS {
         s.push_str(&format!(
@@ -141,19 +151,29 @@ where
                 plugins::names()
             )
         })?;
-        let args = RosArgs::parse(seg[2..].iter().cloned())
-            .map_err(|e| format!("node {n} ({name}): {e}"))?;
+        // Load options first (`--extra-arg NAME:=VALUE`, launch_ros' `extra_arguments`).
+        let mut rest = &seg[2..];
+        let mut intra_process = false;
+        while rest.first().map(String::as_str) == Some("--extra-arg") {
+            let option = rest
+                .get(1)
+                .ok_or_else(|| format!("node {n} ({name}): `--extra-arg` needs NAME:=VALUE"))?;
+            intra_process = load_option(option).map_err(|e| format!("node {n} ({name}): {e}"))?;
+            rest = &rest[2..];
+        }
+        let args =
+            RosArgs::parse(rest.iter().cloned()).map_err(|e| format!("node {n} ({name}): {e}"))?;
         if let Some(a) = args.app_args.first() {
             return Err(format!(
                 "node {n} ({name}): unexpected argument `{a}` (a node's arguments go after `--ros-args`)"
             ));
         }
-        let label = NodeIdentity::new(
+        let identity = NodeIdentity::new(
             args.namespace.as_deref().unwrap_or("/"),
             args.node_name.as_deref().unwrap_or(plugin.executable),
         )
-        .map(|id| id.fully_qualified())
         .map_err(|e| format!("node {n} ({name}): {e}"))?;
+        let label = identity.fully_qualified();
         if nodes.iter().any(|c| c.label == label) {
             return Err(format!(
                 "node {n} ({name}): a node named {label} is already loaded"
@@ -163,12 +183,49 @@ where
             plugin,
             args,
             label,
+            identity,
+            intra_process,
         });
     }
     if nodes.is_empty() {
         return Err("no node to load: give `-- --load PLUGIN [--ros-args …]` (see --help)".into());
     }
     Ok(Request::Run(ContainerArgs { own, nodes }))
+}
+
+/// The value of a load option `NAME:=VALUE`; the one known is
+/// [`turbine_ros::intra_process::OPTION`] (`true` / `false`).
+fn load_option(option: &str) -> Result<bool, String> {
+    let (key, value) = option
+        .split_once(":=")
+        .ok_or_else(|| format!("`--extra-arg {option}`: expected NAME:=VALUE"))?;
+    if key != intra_process::OPTION {
+        return Err(format!(
+            "`--extra-arg {option}`: unknown load option `{key}` (known: {})",
+            intra_process::OPTION
+        ));
+    }
+    match value {
+        "true" | "True" => Ok(true),
+        "false" | "False" => Ok(false),
+        _ => Err(format!(
+            "`--extra-arg {option}`: {key} must be true or false"
+        )),
+    }
+}
+
+/// The topics delivered within the container: those each node that opts in publishes, by its
+/// plugin's declared list, resolved with its namespace and remaps.
+pub fn intra_process_topics(nodes: &[Composed]) -> Arc<IntraProcess> {
+    IntraProcess::new(nodes.iter().filter(|c| c.intra_process).map(|c| {
+        let topics: Vec<String> = c
+            .plugin
+            .publishes
+            .iter()
+            .map(|t| c.identity.resolve(t, &c.args.remaps))
+            .collect();
+        (c.label.clone(), topics)
+    }))
 }
 
 /// The `turbine_container` process: parses the command line, runs the nodes, and gives the exit
@@ -211,10 +268,29 @@ pub async fn run(args: ContainerArgs) -> anyhow::Result<()> {
     let container =
         RosNode::start_on(Some(&context), DEFAULT_NAME, args.own, &mut []).context("container")?;
     let (stop, stop_rx) = tokio::sync::watch::channel(false);
+    let intra = intra_process_topics(&args.nodes);
+    if !intra.topics().is_empty() {
+        container.info(&format!(
+            "intra-process delivery of {}",
+            intra
+                .topics()
+                .keys()
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     let hosts: Vec<NodeHost> = args
         .nodes
         .iter()
-        .map(|_| NodeHost::shared(context.clone(), stop_rx.clone()))
+        .map(|c| {
+            let host = NodeHost::shared(context.clone(), stop_rx.clone());
+            if c.intra_process {
+                host.with_intra_process(intra.clone())
+            } else {
+                host
+            }
+        })
         .collect();
     let labels: Vec<String> = args.nodes.iter().map(|c| c.label.clone()).collect();
     let mut running = FuturesUnordered::new();
@@ -222,6 +298,7 @@ pub async fn run(args: ContainerArgs) -> anyhow::Result<()> {
         let host = &hosts[i];
         container.info(&format!("loading {} as {}", c.plugin.name, c.label));
         let plugin = c.plugin;
+        let intra = intra.clone();
         running.push(async move {
             let body = (plugin.run)(c.args, host);
             let r = if plugin.handles_signals {
@@ -232,6 +309,8 @@ pub async fn run(args: ContainerArgs) -> anyhow::Result<()> {
                     _ = host.stopped() => Err(anyhow!("interrupted")),
                 }
             };
+            // The others need not wait for a node that has ended.
+            intra.mark_started(&c.label);
             (i, r)
         });
     }
@@ -310,6 +389,19 @@ mod tests {
         assert_eq!(a.nodes[1].label, "/gamma_0_9/generator_plant");
         assert_eq!(a.nodes[1].plugin.executable, "generator_plant");
         assert_eq!(a.nodes[1].args.params[0].name, "gamma");
+        assert!(!a.nodes[0].intra_process);
+        // Load options before the ROS arguments; the topics delivered within the process are
+        // those the opted-in nodes publish, resolved.
+        let a = run_args(
+            "--load turbine_nodes::RegimeController --extra-arg use_intra_process_comms:=true --ros-args -r __ns:=/t \
+             --load turbine_nodes::GeneratorPlant --extra-arg use_intra_process_comms:=true --ros-args -r __ns:=/t -r sample_energy:=/e \
+             --load turbine_nodes::TorqueMonitor --ros-args -r __ns:=/t",
+        );
+        assert!(a.nodes[0].intra_process && a.nodes[1].intra_process && !a.nodes[2].intra_process);
+        let intra = intra_process_topics(&a.nodes);
+        let topics: Vec<&str> = intra.topics().keys().map(String::as_str).collect();
+        assert_eq!(topics, ["/e", "/t/generator_state", "/t/torque_command"]);
+        assert!(intra.declares("/t/generator_plant", "/e"));
         // No container arguments, no closing `--`.
         let a = run_args("--load turbine_nodes::WindReplay");
         assert_eq!(a.nodes[0].label, "/wind_replay");
@@ -353,6 +445,18 @@ mod tests {
         assert!(
             err("--load turbine_nodes::WindReplay x")
                 .contains("node 1 (turbine_nodes::WindReplay): unexpected argument `x`")
+        );
+        assert_eq!(
+            err("--load turbine_nodes::WindReplay --extra-arg"),
+            "node 1 (turbine_nodes::WindReplay): `--extra-arg` needs NAME:=VALUE"
+        );
+        assert_eq!(
+            err("--load turbine_nodes::WindReplay --extra-arg enable_rosout:=true"),
+            "node 1 (turbine_nodes::WindReplay): `--extra-arg enable_rosout:=true`: unknown load option `enable_rosout` (known: use_intra_process_comms)"
+        );
+        assert_eq!(
+            err("--load turbine_nodes::WindReplay --extra-arg use_intra_process_comms:=yes"),
+            "node 1 (turbine_nodes::WindReplay): `--extra-arg use_intra_process_comms:=yes`: use_intra_process_comms must be true or false"
         );
         assert_eq!(
             err("--load turbine_nodes::WindReplay --load turbine_nodes::WindReplay"),

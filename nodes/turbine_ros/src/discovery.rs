@@ -101,8 +101,10 @@ pub enum DiscoveryError {
     #[error(
         "composed nodes in one process need multicast on an interface of the discovery range \
          ({range}): RustDDS delivers a writer's samples to a reader of the same participant \
-         only by multicast. Enable multicast on loopback (`ip link set lo multicast on`) or \
-         run the nodes as separate processes (composition:=false)"
+         only by multicast. Enable multicast on loopback (`ip link set lo multicast on`), \
+         let the composed nodes hand each other their samples in the process \
+         (intra_process:=true, the load option use_intra_process_comms) or run the nodes as \
+         separate processes (composition:=false)"
     )]
     CompositionWithoutMulticast {
         /// The range in force.
@@ -210,7 +212,7 @@ impl Discovery {
     }
 
     /// Checks that `participants` processes on this host, `containers` of them hosting composed
-    /// nodes, can find each other and themselves with this range.
+    /// nodes that hear each other over DDS, can find each other and themselves with this range.
     pub fn check_participants(
         &self,
         participants: usize,

@@ -14,11 +14,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
-use ros2_client::dds::{Publisher, Subscription};
+use ros2_client::dds::Subscription;
 use ros2_client::log::LogLevel;
 use ros2_client::{MessageInfo, QosProfile, ReadError};
 use turbine_interfaces::{Byte, DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 
+use crate::intra_process::{IntraProcess, LocalInbound, Outbound};
 use crate::log::Logger;
 
 /// Where nodes publish their counts of undecodable samples.
@@ -49,7 +50,7 @@ pub struct InputGuard {
     logger: Logger,
     node: String,
     namespace: String,
-    counts_pub: Publisher<DiagnosticArray>,
+    counts_pub: Outbound<DiagnosticArray>,
     topics: Mutex<BTreeMap<String, TopicCount>>,
 }
 
@@ -59,7 +60,7 @@ impl InputGuard {
         logger: Logger,
         node: String,
         namespace: String,
-        counts_pub: Publisher<DiagnosticArray>,
+        counts_pub: Outbound<DiagnosticArray>,
     ) -> Self {
         InputGuard {
             logger,
@@ -154,22 +155,52 @@ pub fn counts_of(status: &DiagnosticStatus) -> Option<(String, Vec<(String, u64)
 }
 
 /// A subscription whose streams pass decoded samples and every other error through, and drop
-/// (counting them) the samples that do not decode. Everything else of the ros2-client
-/// subscription is reached through `Deref`.
+/// (counting them) the samples that do not decode. For a topic delivered within the process
+/// ([`crate::intra_process`]) it reads the process's samples instead, which need no decoding.
 pub struct Inbound<M> {
-    sub: Subscription<M>,
+    source: Source<M>,
     topic: Arc<str>,
     guard: Option<Arc<InputGuard>>,
+    /// A node with intra-process delivery: its process's opted-in nodes, and its own name.
+    gate: Option<(Arc<IntraProcess>, Arc<str>)>,
 }
 
-impl<M: 'static> Inbound<M> {
+enum Source<M> {
+    Dds(Box<Subscription<M>>),
+    Local(LocalInbound<M>),
+}
+
+impl<M: Send + 'static> Inbound<M> {
     /// Wraps `sub` on (resolved) `topic`; without a guard, drops are only logged to stderr.
     pub fn new(sub: Subscription<M>, topic: String, guard: Option<Arc<InputGuard>>) -> Self {
         Inbound {
-            sub,
+            source: Source::Dds(Box::new(sub)),
             topic: topic.into(),
             guard,
+            gate: None,
         }
+    }
+
+    /// A subscription to (resolved) `topic` delivered within the process.
+    pub fn local(local: LocalInbound<M>, topic: String) -> Self {
+        Inbound {
+            source: Source::Local(local),
+            topic: topic.into(),
+            guard: None,
+            gate: None,
+        }
+    }
+
+    /// The same subscription of opted-in node `node` of `intra`'s process: its streams first
+    /// wait until every opted-in node has started ([`IntraProcess::started`]).
+    pub fn gated(mut self, intra: Arc<IntraProcess>, node: &str) -> Self {
+        self.gate = Some((intra, node.into()));
+        self
+    }
+
+    /// Whether its samples come from within the process rather than from DDS.
+    pub fn is_local(&self) -> bool {
+        matches!(self.source, Source::Local(_))
     }
 
     /// The decoded samples (and errors other than decoding), as
@@ -180,16 +211,29 @@ impl<M: 'static> Inbound<M> {
     where
         M: serde::de::DeserializeOwned,
     {
-        self.sub.async_stream().filter(move |r| {
-            let keep = match r {
-                Err(ReadError::Deserialization { reason }) => {
-                    self.note(reason);
-                    false
-                }
-                _ => true,
-            };
-            std::future::ready(keep)
+        let gate = self.gate.clone();
+        let started = futures::stream::once(async move {
+            if let Some((intra, node)) = gate {
+                intra.started(&node).await;
+            }
         })
+        .filter_map(|()| std::future::ready(None));
+        let samples = match &self.source {
+            Source::Dds(sub) => {
+                futures::future::Either::Left(sub.async_stream().filter(move |r| {
+                    let keep = match r {
+                        Err(ReadError::Deserialization { reason }) => {
+                            self.note(reason);
+                            false
+                        }
+                        _ => true,
+                    };
+                    std::future::ready(keep)
+                }))
+            }
+            Source::Local(l) => futures::future::Either::Right(l.stream()),
+        };
+        started.chain(samples).fuse()
     }
 
     /// The next decoded sample.
@@ -204,6 +248,14 @@ impl<M: 'static> Inbound<M> {
         }
     }
 
+    /// The DDS subscription, unless the topic is delivered within the process.
+    pub fn dds(&self) -> Option<&Subscription<M>> {
+        match &self.source {
+            Source::Dds(s) => Some(s),
+            Source::Local(_) => None,
+        }
+    }
+
     fn note(&self, reason: &str) {
         match &self.guard {
             Some(g) => g.dropped(&self.topic, reason),
@@ -212,13 +264,6 @@ impl<M: 'static> Inbound<M> {
                 self.topic
             ),
         }
-    }
-}
-
-impl<M> std::ops::Deref for Inbound<M> {
-    type Target = Subscription<M>;
-    fn deref(&self) -> &Subscription<M> {
-        &self.sub
     }
 }
 

@@ -3,6 +3,7 @@
 //! - [`args`]: `--ros-args` (`-r`, `-p`, `--params-file`, `__node`, `__ns`, log flags);
 //! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_STATIC_PEERS`, `ROS_LOCALHOST_ONLY`;
 //! - [`inbound`]: subscriptions that drop (and count) samples that do not decode;
+//! - [`intra_process`]: delivery between the composed nodes of one container without DDS;
 //! - [`names`]: name expansion and remapping;
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
@@ -23,6 +24,7 @@ pub mod discovery;
 pub mod error;
 pub mod graph;
 pub mod inbound;
+pub mod intra_process;
 pub mod launch;
 pub mod log;
 pub mod names;

@@ -3,9 +3,10 @@
 //! parameters for `ros2 param`, `/rosout`), typed publishers and subscriptions for
 //! [`RosMessage`] types, and `/clock` as `rosgraph_msgs/msg/Clock`.
 
+use std::sync::Arc;
 use std::time::Duration;
 
-use ros2_client::dds::{Context, Node, Publisher};
+use ros2_client::dds::{Context, Node};
 use ros2_client::log::LogLevel;
 use ros2_client::parameters::ParameterValue as RosParamValue;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
@@ -17,6 +18,7 @@ use turbine_interfaces::RosMessage;
 use crate::args::RosArgs;
 use crate::discovery::Discovery;
 use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
+use crate::intra_process::{IntraProcess, Outbound};
 use crate::names::NodeIdentity;
 use crate::parameter_services::{self, DeclaredParameter, ParameterTable};
 use crate::security::{Secured, SecurityEnv, SecurityError};
@@ -188,6 +190,8 @@ pub struct NodeHost {
     /// The container's stop request (Ctrl-C, SIGTERM or another node's failure).
     stop: Option<tokio::sync::watch::Receiver<bool>>,
     fatal: std::sync::OnceLock<Logger>,
+    /// The container's intra-process topics, when the node opts in.
+    intra: Option<Arc<IntraProcess>>,
 }
 
 impl NodeHost {
@@ -198,6 +202,7 @@ impl NodeHost {
             context: None,
             stop: None,
             fatal: std::sync::OnceLock::new(),
+            intra: None,
         }
     }
 
@@ -207,7 +212,15 @@ impl NodeHost {
             context: Some(context),
             stop: Some(stop),
             fatal: std::sync::OnceLock::new(),
+            intra: None,
         }
+    }
+
+    /// The same host, its node delivering and receiving `intra`'s topics within the process
+    /// ([`crate::intra_process`]).
+    pub fn with_intra_process(mut self, intra: Arc<IntraProcess>) -> NodeHost {
+        self.intra = Some(intra);
+        self
     }
 
     /// Whether the node shares a container's participant.
@@ -223,7 +236,8 @@ impl NodeHost {
         args: RosArgs,
         sets: &mut [&mut dyn Parameters],
     ) -> Result<RosNode, NodeError> {
-        let node = RosNode::start_on(self.context.as_ref(), default_name, args, sets)?;
+        let mut node = RosNode::start_on(self.context.as_ref(), default_name, args, sets)?;
+        node.intra = self.intra.clone();
         let _ = self.fatal.set(node.logger.clone());
         Ok(node)
     }
@@ -301,6 +315,8 @@ pub struct RosNode {
     input: Option<std::sync::Arc<InputGuard>>,
     identity: NodeIdentity,
     args: RosArgs,
+    /// Set by its host once the node exists: its own start-up endpoints use DDS.
+    intra: Option<Arc<IntraProcess>>,
     _context: Context,
 }
 
@@ -389,6 +405,7 @@ impl RosNode {
             input: None,
             identity,
             args,
+            intra: None,
             _context: context,
         };
         let counts_pub =
@@ -510,31 +527,59 @@ impl RosNode {
         &self._context
     }
 
-    /// A publisher on `topic` (resolved and remapped).
-    pub fn publisher<M: RosMessage>(
+    /// A publisher on `topic` (resolved and remapped); in a container with intra-process
+    /// delivery also to the process's subscriptions of it ([`crate::intra_process`]), where it
+    /// must be among the topics the node's plugin declares.
+    pub fn publisher<M: RosMessage + Send>(
         &mut self,
         topic: &str,
         qos: &QosProfile,
-    ) -> Result<Publisher<M>, NodeError> {
+    ) -> Result<Outbound<M>, NodeError> {
         let t = self.topic::<M>(topic, qos)?;
-        self.node
+        let dds = self
+            .node
             .create_publisher(&t, Some(qos.clone()))
-            .map_err(|e| NodeError::Dds(format!("publisher `{topic}`: {e:?}")))
+            .map_err(|e| NodeError::Dds(format!("publisher `{topic}`: {e:?}")))?;
+        let local = match &self.intra {
+            None => None,
+            Some(intra) => {
+                let resolved = self.resolve(topic);
+                if !intra.declares(&self.identity.fully_qualified(), &resolved) {
+                    return Err(NodeError::Dds(format!(
+                        "publisher `{resolved}`: not among the topics this node's plugin \
+                         declares, which intra-process delivery relies on"
+                    )));
+                }
+                Some(intra.advertise::<M>(&resolved)?)
+            }
+        };
+        Ok(Outbound::new(dds, local))
     }
 
     /// A subscription on `topic` (resolved and remapped) whose streams drop the samples that do
-    /// not decode, counted by the node's [`InputGuard`].
-    pub fn subscription<M: RosMessage>(
+    /// not decode, counted by the node's [`InputGuard`]; in a container with intra-process
+    /// delivery, of a topic another node of the process publishes, the process's samples only.
+    pub fn subscription<M: RosMessage + Send>(
         &mut self,
         topic: &str,
         qos: &QosProfile,
     ) -> Result<Inbound<M>, NodeError> {
+        let resolved = self.resolve(topic);
+        let node = self.identity.fully_qualified();
+        if let Some(intra) = self.intra.as_ref().filter(|i| i.is_local(&resolved)) {
+            return Ok(Inbound::local(intra.subscribe::<M>(&resolved)?, resolved)
+                .gated(intra.clone(), &node));
+        }
         let t = self.topic::<M>(topic, qos)?;
         let sub = self
             .node
             .create_subscription(&t, Some(qos.clone()))
             .map_err(|e| NodeError::Dds(format!("subscription `{topic}`: {e:?}")))?;
-        Ok(Inbound::new(sub, self.resolve(topic), self.input.clone()))
+        let inbound = Inbound::new(sub, resolved, self.input.clone());
+        Ok(match &self.intra {
+            Some(intra) => inbound.gated(intra.clone(), &node),
+            None => inbound,
+        })
     }
 
     /// Logs to `/rosout` (logger `ns.name`, with the caller's file and line) and to stderr.

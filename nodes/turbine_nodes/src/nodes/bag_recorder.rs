@@ -118,7 +118,7 @@ fn now_ns() -> u64 {
         .map_or(0, |d| d.as_nanos() as u64)
 }
 
-fn subscribe<M: RosMessage + Sequenced>(
+fn subscribe<M: RosMessage + Sequenced + Send>(
     node: &mut RosNode,
     topic: &str,
     index: usize,
@@ -201,7 +201,7 @@ struct Recorded {
 /// A plant's acknowledgements.
 struct PlantAcks {
     turbine: String,
-    publisher: ros2_client::dds::Publisher<RecorderProgress>,
+    publisher: turbine_ros::intra_process::Outbound<RecorderProgress>,
     /// Recorded states not yet acknowledged (waiting for their wind sample to be in the bag too).
     pending: VecDeque<(u64, u32)>,
     /// The last acknowledged state and the count so far.

@@ -58,7 +58,7 @@ parameter_struct! {
 /// One turbine's books and where its running total goes.
 struct Books {
     books: TurbineBooks,
-    energy_pub: ros2_client::dds::Publisher<EnergyReport>,
+    energy_pub: turbine_ros::intra_process::Outbound<EnergyReport>,
     /// The torque monitor's books (with `monitor`): its summaries against the plant's truth.
     monitor: MonitorBooks,
     /// Sample energies waiting for the monitor's summary of the same sample.

@@ -126,8 +126,8 @@ fn acknowledge_through(published: &mut VecDeque<(u64, u32)>, acked: (u64, u32)) 
 struct Outputs {
     /// Generator states published and not yet acknowledged by a recorder (flow control).
     published: std::cell::RefCell<VecDeque<(u64, u32)>>,
-    state: ros2_client::dds::Publisher<GeneratorState>,
-    energy: ros2_client::dds::Publisher<SampleEnergy>,
+    state: turbine_ros::intra_process::Outbound<GeneratorState>,
+    energy: turbine_ros::intra_process::Outbound<SampleEnergy>,
     gamma: f64,
     /// Publish the steady-state method's settled states (for the torque monitor).
     settled_states: bool,

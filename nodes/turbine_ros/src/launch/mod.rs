@@ -130,8 +130,8 @@ pub struct ComposableSpec {
     pub plugin: String,
     /// Name, namespace (the pushed namespaces joined with `namespace:`), `param`, `remap`.
     pub ros: NodeRos,
-    /// `extra_arg: [{name, value}]`: load options such as `use_intra_process_comms`, read but
-    /// not passed on (RustDDS has no intra-process path).
+    /// `extra_arg: [{name, value}]`: load options such as `use_intra_process_comms`, passed to
+    /// the container as `--extra-arg NAME:=VALUE` before the node's ROS arguments.
     pub extra_args: Vec<(String, ParamValue)>,
 }
 
@@ -214,6 +214,18 @@ impl ProcessSpec {
         !self.composable_nodes.is_empty()
     }
 
+    /// Whether composed nodes of this container hear each other over DDS: it holds two or more,
+    /// and not all of them set `use_intra_process_comms` (those that do hand each other their
+    /// samples within the process, `turbine_ros::intra_process`).
+    pub fn composed_over_dds(&self) -> bool {
+        self.composable_nodes.len() > 1
+            && !self.composable_nodes.iter().all(|c| {
+                c.extra_args
+                    .iter()
+                    .any(|(k, v)| k == crate::intra_process::OPTION && option_text(v) == "true")
+            })
+    }
+
     /// A container's nodes on its command line, after its own `--ros-args`: for each
     /// composable node `-- --load PLUGIN --ros-args -r __node:= -r __ns:= --params-file … -r
     /// from:=to` (the `turbine_container` form); `params_files[i]` is where node `i`'s
@@ -222,12 +234,27 @@ impl ProcessSpec {
         let mut a = Vec::new();
         for (i, c) in self.composable_nodes.iter().enumerate() {
             a.extend(["--".to_string(), "--load".to_string(), c.plugin.clone()]);
+            for (name, value) in &c.extra_args {
+                a.extend([
+                    "--extra-arg".to_string(),
+                    format!("{name}:={}", option_text(value)),
+                ]);
+            }
             a.extend(
                 c.ros
                     .ros_arguments(params_files.get(i).and_then(|f| f.as_deref())),
             );
         }
         a
+    }
+}
+
+/// A load option's value as the container reads it (a string without the quotes a parameter's
+/// display gives it).
+fn option_text(v: &ParamValue) -> String {
+    match v {
+        ParamValue::String(s) => s.clone(),
+        v => v.to_string(),
     }
 }
 

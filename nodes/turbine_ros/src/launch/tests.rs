@@ -276,6 +276,17 @@ fn containers_hold_their_composable_nodes() {
         labels,
         ["/gamma_0_9/regime_controller", "/gamma_0_9/generator_plant"]
     );
+    // Only the controller opts in to intra-process delivery: the plant hears it over DDS.
+    assert!(c.composed_over_dds());
+    let mut both = c.clone();
+    both.composable_nodes[1].extra_args = vec![(
+        "use_intra_process_comms".into(),
+        ParamValue::String("true".into()),
+    )];
+    assert!(!both.composed_over_dds());
+    both.composable_nodes.truncate(1);
+    both.composable_nodes[0].extra_args.clear();
+    assert!(!both.composed_over_dds());
     let (ctl, plant) = (&c.composable_nodes[0], &c.composable_nodes[1]);
     assert_eq!(ctl.plugin, "turbine_nodes::RegimeController");
     assert_eq!(ctl.pkg, "turbine_nodes");
@@ -305,7 +316,7 @@ fn containers_hold_their_composable_nodes() {
         argv.join(" "),
         format!(
             "--ros-args -r __node:=gamma_0_9_container \
-             -- --load turbine_nodes::RegimeController --ros-args -r __node:=regime_controller -r __ns:=/gamma_0_9 -r wind:=/wind \
+             -- --load turbine_nodes::RegimeController --extra-arg use_intra_process_comms:=true --ros-args -r __node:=regime_controller -r __ns:=/gamma_0_9 -r wind:=/wind \
              -- --load turbine_nodes::GeneratorPlant --ros-args -r __node:=generator_plant -r __ns:=/gamma_0_9 --params-file {} --params-file /tmp/p1",
             dir.join("params.yaml").display()
         )

@@ -1,0 +1,333 @@
+//! Intra-process delivery between the nodes of one container, as rclcpp's
+//! `use_intra_process_comms`: a composed node that opts in hands the samples it publishes on a
+//! topic straight to the subscriptions of the other opted-in nodes of its process (a clone each,
+//! in publishing order, never lost), and still publishes them to DDS for every reader outside —
+//! `ros2 topic echo`, a bag recorder, the accountant in its own process.
+//!
+//! RustDDS has no way to make a reader ignore the writers of its own participant (rclcpp's
+//! `ignore_local_publications`), so an intra-process subscription has no DDS reader at all: the
+//! container decides once, before any node starts, which topics are delivered in the process —
+//! those that an opted-in node publishes, by its plugin's declared list, resolved with its
+//! namespace and remaps ([`IntraProcess::new`]). Opted-in nodes subscribe those topics from
+//! the process only; a publisher outside the process on such a topic is not heard by them (the
+//! price of taking the process's own samples off the UDP path). Every other topic, and every
+//! node that does not opt in, uses DDS as before.
+//!
+//! The nodes of a process start one after the other (creating a node takes tens of
+//! milliseconds), and a node may already be answering what arrived over DDS while the next is
+//! still creating its subscriptions. So the streams of every opted-in node's subscriptions, DDS
+//! ones included, first wait until each opted-in node has polled one of its own (its
+//! subscriptions then exist) or has ended ([`IntraProcess::started`]): nothing is published
+//! within the process before every subscription to it exists. A subscription created after
+//! samples were published on its topic is still an error (it would have missed them), and so is
+//! a publisher on a topic its plugin does not declare (so that the declared list cannot drift
+//! from the code).
+
+use std::any::Any;
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::atomic::{AtomicI64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use futures::StreamExt;
+use futures::stream::FusedStream;
+use ros2_client::dds::Publisher;
+use ros2_client::error::WriteResult;
+use ros2_client::ros_time::{ROSTime, SystemTime};
+use ros2_client::{Gid, MessageInfo, ReadError};
+use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
+
+use crate::error::NodeError;
+
+/// The name of the load option (a composable node's `extra_arg`) that opts a node in.
+pub const OPTION: &str = "use_intra_process_comms";
+
+/// The topics delivered within one process, and their hubs.
+pub struct IntraProcess {
+    /// Resolved names, each with the nodes (fully qualified) that publish it.
+    local: BTreeMap<String, BTreeSet<String>>,
+    hubs: Mutex<BTreeMap<String, Arc<dyn Any + Send + Sync>>>,
+    /// The opted-in nodes, and those of them that have started (see the module documentation).
+    nodes: BTreeSet<String>,
+    started: Mutex<BTreeSet<String>>,
+    all_started: tokio::sync::watch::Sender<bool>,
+}
+
+/// One topic's subscribers in the process.
+struct Hub<M> {
+    subscribers: Vec<UnboundedSender<(M, MessageInfo)>>,
+    published: i64,
+}
+
+impl IntraProcess {
+    /// The process's intra-process topics: `(node, resolved topics it publishes)` for every node
+    /// that opts in.
+    pub fn new<I, T>(publishers: I) -> Arc<IntraProcess>
+    where
+        I: IntoIterator<Item = (String, T)>,
+        T: IntoIterator<Item = String>,
+    {
+        let mut local: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+        let mut nodes = BTreeSet::new();
+        for (node, topics) in publishers {
+            for t in topics {
+                local.entry(t).or_default().insert(node.clone());
+            }
+            nodes.insert(node);
+        }
+        let (all_started, _) = tokio::sync::watch::channel(nodes.is_empty());
+        Arc::new(IntraProcess {
+            local,
+            hubs: Mutex::new(BTreeMap::new()),
+            nodes,
+            started: Mutex::new(BTreeSet::new()),
+            all_started,
+        })
+    }
+
+    /// Notes that opted-in `node` (fully qualified) has created its subscriptions, or has ended.
+    pub fn mark_started(&self, node: &str) {
+        let Ok(mut started) = self.started.lock() else {
+            return;
+        };
+        if self.nodes.contains(node) {
+            started.insert(node.to_string());
+        }
+        if started.len() == self.nodes.len() {
+            self.all_started.send_replace(true);
+        }
+    }
+
+    /// Marks `node` started and waits until every opted-in node has.
+    pub async fn started(&self, node: &str) {
+        let mut all = self.all_started.subscribe();
+        self.mark_started(node);
+        let _ = all.wait_for(|s| *s).await;
+    }
+
+    /// The opted-in nodes that have not started yet.
+    pub fn not_started(&self) -> Vec<String> {
+        let started = self.started.lock().map(|s| s.clone()).unwrap_or_default();
+        self.nodes.difference(&started).cloned().collect()
+    }
+
+    /// The topics delivered within the process, with their publishing nodes.
+    pub fn topics(&self) -> &BTreeMap<String, BTreeSet<String>> {
+        &self.local
+    }
+
+    /// Whether `topic` (resolved) is delivered within the process.
+    pub fn is_local(&self, topic: &str) -> bool {
+        self.local.contains_key(topic)
+    }
+
+    /// Whether `node` (fully qualified) declared `topic` (resolved) among those it publishes.
+    pub fn declares(&self, node: &str, topic: &str) -> bool {
+        self.local.get(topic).is_some_and(|n| n.contains(node))
+    }
+
+    fn hub<M: Send + 'static>(&self, topic: &str) -> Result<Arc<Mutex<Hub<M>>>, NodeError> {
+        let mut hubs = self
+            .hubs
+            .lock()
+            .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?;
+        let any = hubs
+            .entry(topic.to_string())
+            .or_insert_with(|| {
+                Arc::new(Mutex::new(Hub::<M> {
+                    subscribers: Vec::new(),
+                    published: 0,
+                }))
+            })
+            .clone();
+        any.downcast::<Mutex<Hub<M>>>().map_err(|_| {
+            NodeError::Dds(format!(
+                "intra-process topic `{topic}`: its publisher and a subscriber disagree on the \
+                 message type"
+            ))
+        })
+    }
+
+    /// A subscription to `topic` (resolved, delivered within the process).
+    pub fn subscribe<M: Send + 'static>(&self, topic: &str) -> Result<LocalInbound<M>, NodeError> {
+        let hub = self.hub::<M>(topic)?;
+        let (tx, rx) = unbounded_channel();
+        {
+            let mut h = hub
+                .lock()
+                .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?;
+            if h.published > 0 {
+                return Err(NodeError::Dds(format!(
+                    "intra-process topic `{topic}`: subscribed after {} sample(s) were published \
+                     on it (a composed node must create its subscriptions before the others \
+                     publish)",
+                    h.published
+                )));
+            }
+            h.subscribers.push(tx);
+        }
+        Ok(LocalInbound {
+            rx: futures::lock::Mutex::new(rx),
+            _hub: hub,
+        })
+    }
+
+    /// The local side of a publisher on `topic` (resolved, delivered within the process).
+    pub fn advertise<M: Send + 'static>(&self, topic: &str) -> Result<LocalOutbound<M>, NodeError> {
+        Ok(LocalOutbound {
+            hub: self.hub::<M>(topic)?,
+            sequence: AtomicI64::new(0),
+        })
+    }
+}
+
+/// The receiving end of an intra-process subscription. It holds its topic's hub, so that its
+/// stream never ends while it lives (as a DDS subscription's does not when its writers leave).
+pub struct LocalInbound<M> {
+    rx: futures::lock::Mutex<UnboundedReceiver<(M, MessageInfo)>>,
+    _hub: Arc<Mutex<Hub<M>>>,
+}
+
+impl<M: Send + 'static> LocalInbound<M> {
+    /// The samples in publishing order.
+    pub fn stream(&self) -> impl FusedStream<Item = Result<(M, MessageInfo), ReadError>> + '_ {
+        futures::stream::unfold(&self.rx, |rx| async move {
+            let m = rx.lock().await.recv().await;
+            m.map(|m| (Ok(m), rx))
+        })
+        .fuse()
+    }
+}
+
+/// The sending end of an intra-process publisher.
+pub struct LocalOutbound<M> {
+    hub: Arc<Mutex<Hub<M>>>,
+    /// This publisher's samples so far (a DDS writer's sequence numbers start at 1).
+    sequence: AtomicI64,
+}
+
+impl<M: Clone + Send + 'static> LocalOutbound<M> {
+    /// Hands `m` to every subscription in the process, with the message information a DDS
+    /// reader would give (`gid`: the DDS writer's, so that errors name the same writer).
+    fn deliver(&self, m: &M, gid: Gid) {
+        let Ok(mut h) = self.hub.lock() else {
+            return;
+        };
+        h.published += 1;
+        let sequence = self.sequence.fetch_add(1, Ordering::Relaxed) + 1;
+        if h.subscribers.is_empty() {
+            return;
+        }
+        let now = ROSTime::from(SystemTime::now());
+        let info = MessageInfo::new(Some(now), Some(now), sequence, gid, None);
+        // A subscriber whose node has ended is forgotten.
+        h.subscribers
+            .retain(|tx| tx.send((m.clone(), info.clone())).is_ok());
+    }
+}
+
+/// A publisher: DDS, and (for a topic delivered within the process) the process's subscribers.
+pub struct Outbound<M: serde::Serialize> {
+    dds: Publisher<M>,
+    local: Option<LocalOutbound<M>>,
+}
+
+impl<M: serde::Serialize + Clone + Send + 'static> Outbound<M> {
+    /// A publisher on DDS, also delivering within the process when `local` is given.
+    pub fn new(dds: Publisher<M>, local: Option<LocalOutbound<M>>) -> Self {
+        Outbound { dds, local }
+    }
+
+    /// Publishes `m`: first to the subscriptions in the process, then to DDS.
+    pub fn publish(&self, m: M) -> WriteResult<(), M> {
+        if let Some(l) = &self.local {
+            l.deliver(&m, self.dds.gid());
+        }
+        self.dds.publish(m)
+    }
+
+    /// The DDS writer's Gid.
+    pub fn gid(&self) -> Gid {
+        self.dds.gid()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ipc(pairs: &[(&str, &[&str])]) -> Arc<IntraProcess> {
+        IntraProcess::new(
+            pairs
+                .iter()
+                .map(|(n, ts)| (n.to_string(), ts.iter().map(|t| t.to_string()))),
+        )
+    }
+
+    #[tokio::test]
+    async fn every_subscriber_gets_every_sample_in_order() {
+        let p = ipc(&[
+            ("/t/plant", &["/t/state"]),
+            ("/t/controller", &["/t/command"]),
+        ]);
+        assert!(p.is_local("/t/state") && p.is_local("/t/command") && !p.is_local("/wind"));
+        assert!(p.declares("/t/plant", "/t/state") && !p.declares("/t/plant", "/t/command"));
+        let a = p.subscribe::<u32>("/t/state").unwrap();
+        let b = p.subscribe::<u32>("/t/state").unwrap();
+        let out = p.advertise::<u32>("/t/state").unwrap();
+        let gid = Gid::from([7u8; 16]);
+        for i in 0..5 {
+            out.deliver(&i, gid);
+        }
+        for s in [&a, &b] {
+            let got: Vec<(u32, i64)> = s
+                .stream()
+                .take(5)
+                .map(|r| {
+                    let (m, info) = r.unwrap();
+                    assert_eq!(info.publisher_gid(), gid);
+                    (m, info.sequence_number())
+                })
+                .collect()
+                .await;
+            assert_eq!(got, vec![(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]);
+        }
+        // A dropped subscriber is forgotten, the others still served.
+        drop(b);
+        out.deliver(&9, gid);
+        assert_eq!(Box::pin(a.stream()).next().await.unwrap().unwrap().0, 9);
+    }
+
+    #[tokio::test]
+    async fn streams_wait_until_every_opted_in_node_has_started() {
+        let p = ipc(&[("/t/plant", &["/t/state"]), ("/t/monitor", &[])]);
+        let waiting = {
+            let p = p.clone();
+            tokio::spawn(async move { p.started("/t/plant").await })
+        };
+        tokio::task::yield_now().await;
+        assert!(!waiting.is_finished());
+        assert_eq!(p.not_started(), ["/t/monitor"]);
+        // A node that is not opted in does not count; an opted-in one that ends does.
+        p.mark_started("/other");
+        tokio::task::yield_now().await;
+        assert!(!waiting.is_finished());
+        p.mark_started("/t/monitor");
+        tokio::time::timeout(std::time::Duration::from_secs(5), waiting)
+            .await
+            .unwrap()
+            .unwrap();
+        assert!(p.not_started().is_empty());
+        p.started("/t/monitor").await;
+    }
+
+    #[test]
+    fn a_late_subscriber_and_a_type_clash_are_errors() {
+        let p = ipc(&[("/t/plant", &["/t/state"])]);
+        let out = p.advertise::<u32>("/t/state").unwrap();
+        out.deliver(&1, Gid::from([0u8; 16]));
+        let e = p.subscribe::<u32>("/t/state").err().unwrap().to_string();
+        assert!(e.contains("subscribed after 1 sample(s)"), "{e}");
+        let e = p.subscribe::<f64>("/t/state").err().unwrap().to_string();
+        assert!(e.contains("disagree on the message type"), "{e}");
+    }
+}
