@@ -13,6 +13,16 @@
 //! price of taking the process's own samples off the UDP path). Every other topic, and every
 //! node that does not opt in, uses DDS as before.
 //!
+//! An opted-in node's publisher on such a topic writes to DDS only once a reader of the topic
+//! exists outside the process's intra-process subscriptions (as rclcpp publishes inter-process
+//! only when there are inter-process subscriptions): RustDDS keeps every sample it writes for
+//! about 6 s, whoever reads it, which at a lockstep study's rate is hundreds of MiB per
+//! container for samples that nobody outside wants. Until then it holds the last
+//! [`HELD_SAMPLES`] back; the container looks for readers in its participant's discovery data
+//! every [`READER_POLL`] ([`IntraProcess::watch_readers`]), and when one appears the held samples
+//! are written first, in order, as the TRANSIENT_LOCAL history a DDS writer would have kept for
+//! a late reader, and every sample after them.
+//!
 //! The nodes of a process start one after the other (creating a node takes tens of
 //! milliseconds), and a node may already be answering what arrived over DDS while the next is
 //! still creating its subscriptions. So the streams of every opted-in node's subscriptions, DDS
@@ -41,6 +51,20 @@ use crate::error::NodeError;
 /// The name of the load option (a composable node's `extra_arg`) that opts a node in.
 pub const OPTION: &str = "use_intra_process_comms";
 
+/// Samples an intra-process publisher holds back while nobody outside reads its topic: more than
+/// any window of samples in flight (the steady-state window of 24 samples, a dynamic sample's
+/// control steps), so that a reader that joins late gets what DDS would have kept for it.
+pub const HELD_SAMPLES: usize = 1024;
+
+/// How often a container looks for readers of its intra-process topics outside it.
+pub const READER_POLL: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// The DDS side of an intra-process publisher, told when a reader outside wants its topic.
+trait Wanted: Send + Sync {
+    /// Starts writing to DDS (the held samples first).
+    fn want(&self);
+}
+
 /// The topics delivered within one process, and their hubs.
 pub struct IntraProcess {
     /// Resolved names, each with the nodes (fully qualified) that publish it.
@@ -50,6 +74,8 @@ pub struct IntraProcess {
     nodes: BTreeSet<String>,
     started: Mutex<BTreeSet<String>>,
     all_started: tokio::sync::watch::Sender<bool>,
+    /// The DDS sides not yet wanted, by topic.
+    unwanted: Mutex<Vec<(String, Arc<dyn Wanted>)>>,
 }
 
 /// One topic's subscribers in the process.
@@ -81,6 +107,7 @@ impl IntraProcess {
             nodes,
             started: Mutex::new(BTreeSet::new()),
             all_started,
+            unwanted: Mutex::new(Vec::new()),
         })
     }
 
@@ -102,6 +129,44 @@ impl IntraProcess {
         let mut all = self.all_started.subscribe();
         self.mark_started(node);
         let _ = all.wait_for(|s| *s).await;
+    }
+
+    /// Tells the DDS sides of the topics that `readers` (resolved ROS names) read that they are
+    /// wanted.
+    pub fn readers_seen(&self, readers: &BTreeSet<String>) {
+        let wanted: Vec<Arc<dyn Wanted>> = {
+            let Ok(mut unwanted) = self.unwanted.lock() else {
+                return;
+            };
+            let (now, still): (Vec<_>, Vec<_>) = unwanted
+                .drain(..)
+                .partition(|(topic, _)| readers.contains(topic));
+            *unwanted = still;
+            now.into_iter().map(|(_, w)| w).collect()
+        };
+        for w in wanted {
+            w.want();
+        }
+    }
+
+    /// Looks for readers of the process's intra-process topics in `participant`'s discovery
+    /// data (which lists its own readers too: those of nodes that do not opt in) every
+    /// [`READER_POLL`], for as long as it runs.
+    pub async fn watch_readers(&self, participant: ros2_client::dds::rustdds::DomainParticipant) {
+        loop {
+            let pending = self.unwanted.lock().map(|u| !u.is_empty()).unwrap_or(false);
+            if pending {
+                let readers: BTreeSet<String> = participant
+                    .discovered_readers()
+                    .iter()
+                    .filter_map(|r| {
+                        crate::graph::ros_topic_name(r.subscription_topic_data.topic_name())
+                    })
+                    .collect();
+                self.readers_seen(&readers);
+            }
+            tokio::time::sleep(READER_POLL).await;
+        }
     }
 
     /// The opted-in nodes that have not started yet.
@@ -225,29 +290,118 @@ impl<M: Clone + Send + 'static> LocalOutbound<M> {
     }
 }
 
-/// A publisher: DDS, and (for a topic delivered within the process) the process's subscribers.
-pub struct Outbound<M: serde::Serialize> {
+/// A DDS writer that holds its samples back until a reader outside the process wants them.
+struct HeldBack<M: serde::Serialize> {
     dds: Publisher<M>,
+    state: Mutex<Held<M>>,
+}
+
+struct Held<M> {
+    wanted: bool,
+    samples: std::collections::VecDeque<M>,
+}
+
+impl<M: serde::Serialize + Send> HeldBack<M> {
+    fn publish(&self, m: M) -> WriteResult<(), M> {
+        let Ok(mut state) = self.state.lock() else {
+            return self.dds.publish(m);
+        };
+        if state.wanted {
+            drop(state);
+            return self.dds.publish(m);
+        }
+        if state.samples.len() == HELD_SAMPLES {
+            state.samples.pop_front();
+        }
+        state.samples.push_back(m);
+        Ok(())
+    }
+}
+
+impl<M: serde::Serialize + Send> Wanted for HeldBack<M>
+where
+    Publisher<M>: Send + Sync,
+{
+    fn want(&self) {
+        let Ok(mut state) = self.state.lock() else {
+            return;
+        };
+        state.wanted = true;
+        for m in state.samples.drain(..) {
+            // As a node's own publish would: a DDS writer that refuses is out of our hands
+            // here, and the node's next publish reports it.
+            let _ = self.dds.publish(m);
+        }
+    }
+}
+
+/// A publisher: DDS, and (for a topic delivered within the process) the process's subscribers,
+/// writing to DDS once a reader outside wants the topic (see the module documentation).
+pub struct Outbound<M: serde::Serialize> {
+    dds: Dds<M>,
     local: Option<LocalOutbound<M>>,
 }
 
+enum Dds<M: serde::Serialize> {
+    Direct(Box<Publisher<M>>),
+    HeldBack(Arc<HeldBack<M>>),
+}
+
 impl<M: serde::Serialize + Clone + Send + 'static> Outbound<M> {
-    /// A publisher on DDS, also delivering within the process when `local` is given.
-    pub fn new(dds: Publisher<M>, local: Option<LocalOutbound<M>>) -> Self {
-        Outbound { dds, local }
+    /// A publisher on DDS only.
+    pub fn new(dds: Publisher<M>) -> Self {
+        Outbound {
+            dds: Dds::Direct(Box::new(dds)),
+            local: None,
+        }
+    }
+
+    /// A publisher on (resolved) `topic` of `intra`'s process: to its subscriptions there, and
+    /// to DDS once a reader outside wants it.
+    pub fn intra_process(
+        dds: Publisher<M>,
+        intra: &IntraProcess,
+        topic: &str,
+    ) -> Result<Self, NodeError>
+    where
+        Publisher<M>: Send + Sync,
+    {
+        let local = intra.advertise::<M>(topic)?;
+        let held = Arc::new(HeldBack {
+            dds,
+            state: Mutex::new(Held {
+                wanted: false,
+                samples: std::collections::VecDeque::new(),
+            }),
+        });
+        intra
+            .unwanted
+            .lock()
+            .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?
+            .push((topic.to_string(), held.clone()));
+        Ok(Outbound {
+            dds: Dds::HeldBack(held),
+            local: Some(local),
+        })
     }
 
     /// Publishes `m`: first to the subscriptions in the process, then to DDS.
     pub fn publish(&self, m: M) -> WriteResult<(), M> {
         if let Some(l) = &self.local {
-            l.deliver(&m, self.dds.gid());
+            l.deliver(&m, self.gid());
         }
-        self.dds.publish(m)
+        match &self.dds {
+            Dds::Direct(p) => p.publish(m),
+            Dds::HeldBack(h) => h.publish(m),
+        }
     }
 
     /// The DDS writer's Gid.
     pub fn gid(&self) -> Gid {
-        self.dds.gid()
+        match &self.dds {
+            Dds::Direct(p) => p.gid(),
+            Dds::HeldBack(h) => h.dds.gid(),
+        }
     }
 }
 
@@ -318,6 +472,34 @@ mod tests {
             .unwrap();
         assert!(p.not_started().is_empty());
         p.started("/t/monitor").await;
+    }
+
+    struct Fake(std::sync::atomic::AtomicUsize);
+    impl Wanted for Fake {
+        fn want(&self) {
+            self.0.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    #[test]
+    fn a_reader_outside_wakes_the_dds_side_of_its_topic_once() {
+        let p = ipc(&[("/t/plant", &["/t/state", "/t/energy"])]);
+        let (state, energy) = (
+            Arc::new(Fake(Default::default())),
+            Arc::new(Fake(Default::default())),
+        );
+        p.unwanted.lock().unwrap().extend([
+            ("/t/state".to_string(), state.clone() as Arc<dyn Wanted>),
+            ("/t/energy".to_string(), energy.clone() as Arc<dyn Wanted>),
+        ]);
+        let seen = |names: &[&str]| names.iter().map(|n| n.to_string()).collect();
+        p.readers_seen(&seen(&["/wind", "/t/energy"]));
+        p.readers_seen(&seen(&["/t/energy"]));
+        assert_eq!(energy.0.load(Ordering::Relaxed), 1);
+        assert_eq!(state.0.load(Ordering::Relaxed), 0);
+        p.readers_seen(&seen(&["/t/state", "/t/energy"]));
+        assert_eq!(state.0.load(Ordering::Relaxed), 1);
+        assert!(p.unwanted.lock().unwrap().is_empty());
     }
 
     #[test]

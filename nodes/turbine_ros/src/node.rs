@@ -530,7 +530,7 @@ impl RosNode {
     /// A publisher on `topic` (resolved and remapped); in a container with intra-process
     /// delivery also to the process's subscriptions of it ([`crate::intra_process`]), where it
     /// must be among the topics the node's plugin declares.
-    pub fn publisher<M: RosMessage + Send>(
+    pub fn publisher<M: RosMessage + Send + Sync>(
         &mut self,
         topic: &str,
         qos: &QosProfile,
@@ -540,8 +540,8 @@ impl RosNode {
             .node
             .create_publisher(&t, Some(qos.clone()))
             .map_err(|e| NodeError::Dds(format!("publisher `{topic}`: {e:?}")))?;
-        let local = match &self.intra {
-            None => None,
+        match &self.intra {
+            None => Ok(Outbound::new(dds)),
             Some(intra) => {
                 let resolved = self.resolve(topic);
                 if !intra.declares(&self.identity.fully_qualified(), &resolved) {
@@ -550,10 +550,9 @@ impl RosNode {
                          declares, which intra-process delivery relies on"
                     )));
                 }
-                Some(intra.advertise::<M>(&resolved)?)
+                Outbound::intra_process(dds, intra, &resolved)
             }
-        };
-        Ok(Outbound::new(dds, local))
+        }
     }
 
     /// A subscription on `topic` (resolved and remapped) whose streams drop the samples that do
