@@ -21,7 +21,9 @@ use crate::inbound::{Inbound, InputGuard, UNDECODABLE_TOPIC, undecodable_qos};
 use crate::intra_process::{IntraProcess, Outbound};
 use crate::names::NodeIdentity;
 use crate::parameter_services::{self, DeclaredParameter, ParameterTable};
-use crate::security::{Secured, SecurityEnv, SecurityError};
+#[cfg(not(feature = "security"))]
+use crate::security::SecurityError;
+use crate::security::{Secured, SecurityEnv};
 use turbine_interfaces::DiagnosticArray;
 
 pub use crate::error::NodeError;
