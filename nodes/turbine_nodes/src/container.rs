@@ -199,19 +199,7 @@ fn load_option(option: &str) -> Result<bool, String> {
     let (key, value) = option
         .split_once(":=")
         .ok_or_else(|| format!("`--extra-arg {option}`: expected NAME:=VALUE"))?;
-    if key != intra_process::OPTION {
-        return Err(format!(
-            "`--extra-arg {option}`: unknown load option `{key}` (known: {})",
-            intra_process::OPTION
-        ));
-    }
-    match value {
-        "true" | "True" => Ok(true),
-        "false" | "False" => Ok(false),
-        _ => Err(format!(
-            "`--extra-arg {option}`: {key} must be true or false"
-        )),
-    }
+    intra_process::load_option(key, value).map_err(|e| format!("`--extra-arg {option}`: {e}"))
 }
 
 /// The topics delivered within the container: those each node that opts in publishes, by its
@@ -462,7 +450,7 @@ mod tests {
         );
         assert_eq!(
             err("--load turbine_nodes::WindReplay --extra-arg use_intra_process_comms:=yes"),
-            "node 1 (turbine_nodes::WindReplay): `--extra-arg use_intra_process_comms:=yes`: use_intra_process_comms must be true or false"
+            "node 1 (turbine_nodes::WindReplay): `--extra-arg use_intra_process_comms:=yes`: use_intra_process_comms must be true or false, not `yes`"
         );
         assert_eq!(
             err("--load turbine_nodes::WindReplay --load turbine_nodes::WindReplay"),

@@ -17,21 +17,32 @@
 //! exists outside the process's intra-process subscriptions (as rclcpp publishes inter-process
 //! only when there are inter-process subscriptions): RustDDS keeps every sample it writes for
 //! about 6 s, whoever reads it, which at a lockstep study's rate is hundreds of MiB per
-//! container for samples that nobody outside wants. Until then it holds the last
-//! [`HELD_SAMPLES`] back; the container looks for readers in its participant's discovery data
-//! every [`READER_POLL`] ([`IntraProcess::watch_readers`]), and when one appears the held samples
-//! are written first, in order, as the TRANSIENT_LOCAL history a DDS writer would have kept for
-//! a late reader, and every sample after them.
+//! container for samples that nobody outside wants. Until then it holds back what its DDS
+//! writer would have kept for a late reader — the last `depth` samples of a TRANSIENT_LOCAL
+//! `KEEP_LAST depth` topic (at most [`HELD_SAMPLES`] for `KEEP_ALL`), nothing of a VOLATILE one;
+//! the container looks for readers in its participant's discovery data every [`READER_POLL`]
+//! ([`IntraProcess::watch_readers`]), and when one appears the held samples are written first,
+//! in order (with the time of that write as their source time stamp: ros2-client's `publish`
+//! cannot set another), and every sample after them. The study's flow control keeps a window of
+//! samples in flight well below the depth (the steady-state window of 24 samples, the recorder's
+//! `record_window` of states), so the accountant or a recorder that is found late misses none.
+//! A write of the held samples that fails is retried at the next look, and logged.
 //!
 //! The nodes of a process start one after the other (creating a node takes tens of
 //! milliseconds), and a node may already be answering what arrived over DDS while the next is
 //! still creating its subscriptions. So the streams of every opted-in node's subscriptions, DDS
 //! ones included, first wait until each opted-in node has polled one of its own (its
-//! subscriptions then exist) or has ended ([`IntraProcess::started`]): nothing is published
-//! within the process before every subscription to it exists. A subscription created after
-//! samples were published on its topic is still an error (it would have missed them), and so is
-//! a publisher on a topic its plugin does not declare (so that the declared list cannot drift
-//! from the code).
+//! subscriptions then exist) or has ended ([`IntraProcess::started`]); until then a topic's hub
+//! also keeps what is published on it (a composed replay publishes its first window before it
+//! polls anything) and hands it to each subscription that joins. A subscription created after
+//! that, on a topic with samples already published, is an error (it would have missed them),
+//! and so is a publisher on a topic its plugin does not declare (so that the declared list
+//! cannot drift from the code).
+//!
+//! The channels are unbounded: the study's flow control (its windows of samples in flight),
+//! not a QoS depth, bounds what waits in them. Two endpoints stay on DDS whatever the option:
+//! a node's `/clock` reader (`use_sim_time`) and its `/undecodable_input` writer, made while the
+//! node is created.
 
 use std::any::Any;
 use std::collections::{BTreeMap, BTreeSet};
@@ -41,9 +52,10 @@ use std::sync::{Arc, Mutex};
 use futures::StreamExt;
 use futures::stream::FusedStream;
 use ros2_client::dds::Publisher;
-use ros2_client::error::WriteResult;
+use ros2_client::error::{WriteError, WriteResult};
+use ros2_client::qos::{Durability, History};
 use ros2_client::ros_time::{ROSTime, SystemTime};
-use ros2_client::{Gid, MessageInfo, ReadError};
+use ros2_client::{Gid, MessageInfo, QosProfile, ReadError};
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 
 use crate::error::NodeError;
@@ -51,18 +63,41 @@ use crate::error::NodeError;
 /// The name of the load option (a composable node's `extra_arg`) that opts a node in.
 pub const OPTION: &str = "use_intra_process_comms";
 
-/// Samples an intra-process publisher holds back while nobody outside reads its topic: more than
-/// any window of samples in flight (the steady-state window of 24 samples, a dynamic sample's
-/// control steps), so that a reader that joins late gets what DDS would have kept for it.
+/// The value of load option `name` given as `value` (a composable node's `extra_arg`, the
+/// container's `--extra-arg NAME:=VALUE`): the one known is [`OPTION`], `true` or `false`.
+pub fn load_option(name: &str, value: &str) -> Result<bool, String> {
+    if name != OPTION {
+        return Err(format!("unknown load option `{name}` (known: {OPTION})"));
+    }
+    match value {
+        "true" | "True" => Ok(true),
+        "false" | "False" => Ok(false),
+        _ => Err(format!("{name} must be true or false, not `{value}`")),
+    }
+}
+
+/// At most this many samples of a `KEEP_ALL` topic are held back while nobody outside reads it
+/// (a `KEEP_LAST` topic holds its depth).
 pub const HELD_SAMPLES: usize = 1024;
+
+/// How many samples a publisher with `qos` holds back until a reader outside wants its topic:
+/// what its DDS writer would have kept for a late reader.
+pub fn held_samples(qos: &QosProfile) -> usize {
+    match (qos.durability, qos.history) {
+        (Durability::Volatile, _) => 0,
+        (Durability::TransientLocal, History::KeepLast { depth }) => depth,
+        (Durability::TransientLocal, History::KeepAll) => HELD_SAMPLES,
+    }
+}
 
 /// How often a container looks for readers of its intra-process topics outside it.
 pub const READER_POLL: std::time::Duration = std::time::Duration::from_millis(100);
 
 /// The DDS side of an intra-process publisher, told when a reader outside wants its topic.
 trait Wanted: Send + Sync {
-    /// Starts writing to DDS (the held samples first).
-    fn want(&self);
+    /// Starts writing to DDS, the held samples first; `false` if writing them failed (they
+    /// are kept, to be written at the next call).
+    fn want(&self) -> bool;
 }
 
 /// The topics delivered within one process, and their hubs.
@@ -76,12 +111,17 @@ pub struct IntraProcess {
     all_started: tokio::sync::watch::Sender<bool>,
     /// The DDS sides not yet wanted, by topic.
     unwanted: Mutex<Vec<(String, Arc<dyn Wanted>)>>,
+    /// Whether every opted-in node has started (the hubs' view of `all_started`).
+    open: Arc<std::sync::atomic::AtomicBool>,
 }
 
 /// One topic's subscribers in the process.
 struct Hub<M> {
     subscribers: Vec<UnboundedSender<(M, MessageInfo)>>,
     published: i64,
+    /// What was published before every opted-in node had started, for those that join.
+    early: Vec<(M, MessageInfo)>,
+    open: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl IntraProcess {
@@ -101,6 +141,7 @@ impl IntraProcess {
             nodes.insert(node);
         }
         let (all_started, _) = tokio::sync::watch::channel(nodes.is_empty());
+        let open = Arc::new(std::sync::atomic::AtomicBool::new(nodes.is_empty()));
         Arc::new(IntraProcess {
             local,
             hubs: Mutex::new(BTreeMap::new()),
@@ -108,6 +149,7 @@ impl IntraProcess {
             started: Mutex::new(BTreeSet::new()),
             all_started,
             unwanted: Mutex::new(Vec::new()),
+            open,
         })
     }
 
@@ -120,6 +162,7 @@ impl IntraProcess {
             started.insert(node.to_string());
         }
         if started.len() == self.nodes.len() {
+            self.open.store(true, Ordering::Release);
             self.all_started.send_replace(true);
         }
     }
@@ -134,7 +177,7 @@ impl IntraProcess {
     /// Tells the DDS sides of the topics that `readers` (resolved ROS names) read that they are
     /// wanted.
     pub fn readers_seen(&self, readers: &BTreeSet<String>) {
-        let wanted: Vec<Arc<dyn Wanted>> = {
+        let wanted: Vec<(String, Arc<dyn Wanted>)> = {
             let Ok(mut unwanted) = self.unwanted.lock() else {
                 return;
             };
@@ -142,10 +185,14 @@ impl IntraProcess {
                 .drain(..)
                 .partition(|(topic, _)| readers.contains(topic));
             *unwanted = still;
-            now.into_iter().map(|(_, w)| w).collect()
+            now
         };
-        for w in wanted {
-            w.want();
+        for (topic, w) in wanted {
+            if !w.want()
+                && let Ok(mut unwanted) = self.unwanted.lock()
+            {
+                unwanted.push((topic, w));
+            }
         }
     }
 
@@ -201,6 +248,8 @@ impl IntraProcess {
                 Arc::new(Mutex::new(Hub::<M> {
                     subscribers: Vec::new(),
                     published: 0,
+                    early: Vec::new(),
+                    open: self.open.clone(),
                 }))
             })
             .clone();
@@ -213,20 +262,27 @@ impl IntraProcess {
     }
 
     /// A subscription to `topic` (resolved, delivered within the process).
-    pub fn subscribe<M: Send + 'static>(&self, topic: &str) -> Result<LocalInbound<M>, NodeError> {
+    pub fn subscribe<M: Clone + Send + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<LocalInbound<M>, NodeError> {
         let hub = self.hub::<M>(topic)?;
         let (tx, rx) = unbounded_channel();
         {
             let mut h = hub
                 .lock()
                 .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?;
-            if h.published > 0 {
+            if h.published > 0 && h.open.load(Ordering::Acquire) {
                 return Err(NodeError::Dds(format!(
                     "intra-process topic `{topic}`: subscribed after {} sample(s) were published \
                      on it (a composed node must create its subscriptions before the others \
                      publish)",
                     h.published
                 )));
+            }
+            for item in &h.early {
+                // The receiver is ours: a send cannot fail here.
+                let _ = tx.send(item.clone());
             }
             h.subscribers.push(tx);
         }
@@ -279,11 +335,16 @@ impl<M: Clone + Send + 'static> LocalOutbound<M> {
         };
         h.published += 1;
         let sequence = self.sequence.fetch_add(1, Ordering::Relaxed) + 1;
-        if h.subscribers.is_empty() {
+        if h.subscribers.is_empty() && h.open.load(Ordering::Acquire) {
             return;
         }
         let now = ROSTime::from(SystemTime::now());
         let info = MessageInfo::new(Some(now), Some(now), sequence, gid, None);
+        if !h.open.load(Ordering::Acquire) {
+            h.early.push((m.clone(), info.clone()));
+        } else if !h.early.is_empty() {
+            h.early = Vec::new();
+        }
         // A subscriber whose node has ended is forgotten.
         h.subscribers
             .retain(|tx| tx.send((m.clone(), info.clone())).is_ok());
@@ -294,6 +355,9 @@ impl<M: Clone + Send + 'static> LocalOutbound<M> {
 struct HeldBack<M: serde::Serialize> {
     dds: Publisher<M>,
     state: Mutex<Held<M>>,
+    /// How many it holds (see [`held_samples`]).
+    capacity: usize,
+    topic: String,
 }
 
 struct Held<M> {
@@ -310,10 +374,13 @@ impl<M: serde::Serialize + Send> HeldBack<M> {
             drop(state);
             return self.dds.publish(m);
         }
-        if state.samples.len() == HELD_SAMPLES {
+        // Beyond its capacity, what its DDS writer would no longer have kept for a late reader.
+        if state.samples.len() == self.capacity {
             state.samples.pop_front();
         }
-        state.samples.push_back(m);
+        if self.capacity > 0 {
+            state.samples.push_back(m);
+        }
         Ok(())
     }
 }
@@ -322,16 +389,30 @@ impl<M: serde::Serialize + Send> Wanted for HeldBack<M>
 where
     Publisher<M>: Send + Sync,
 {
-    fn want(&self) {
+    fn want(&self) -> bool {
         let Ok(mut state) = self.state.lock() else {
-            return;
+            return true;
         };
-        state.wanted = true;
-        for m in state.samples.drain(..) {
-            // As a node's own publish would: a DDS writer that refuses is out of our hands
-            // here, and the node's next publish reports it.
-            let _ = self.dds.publish(m);
+        while let Some(m) = state.samples.pop_front() {
+            if let Err(e) = self.dds.publish(m) {
+                eprintln!(
+                    "intra-process: writing the samples held back on {} to DDS: {e} ({} left; \
+                     retried in {READER_POLL:?})",
+                    self.topic,
+                    state.samples.len() + 1
+                );
+                match e {
+                    WriteError::Serialization { data, .. }
+                    | WriteError::Poisoned { data, .. }
+                    | WriteError::WouldBlock { data }
+                    | WriteError::Middleware { data, .. } => state.samples.push_front(data),
+                    WriteError::Io(_) | WriteError::Internal { .. } => {}
+                }
+                return false;
+            }
         }
+        state.wanted = true;
+        true
     }
 }
 
@@ -360,6 +441,7 @@ impl<M: serde::Serialize + Clone + Send + 'static> Outbound<M> {
     /// to DDS once a reader outside wants it.
     pub fn intra_process(
         dds: Publisher<M>,
+        qos: &QosProfile,
         intra: &IntraProcess,
         topic: &str,
     ) -> Result<Self, NodeError>
@@ -373,6 +455,8 @@ impl<M: serde::Serialize + Clone + Send + 'static> Outbound<M> {
                 wanted: false,
                 samples: std::collections::VecDeque::new(),
             }),
+            capacity: held_samples(qos),
+            topic: topic.to_string(),
         });
         intra
             .unwanted
@@ -476,8 +560,9 @@ mod tests {
 
     struct Fake(std::sync::atomic::AtomicUsize);
     impl Wanted for Fake {
-        fn want(&self) {
+        fn want(&self) -> bool {
             self.0.fetch_add(1, Ordering::Relaxed);
+            true
         }
     }
 
@@ -503,8 +588,46 @@ mod tests {
     }
 
     #[test]
+    fn what_is_published_before_every_node_has_started_reaches_those_that_join() {
+        let p = ipc(&[("/replay", &["/wind"]), ("/plant", &[])]);
+        let out = p.advertise::<u32>("/wind").unwrap();
+        out.deliver(&1, Gid::from([0u8; 16]));
+        out.deliver(&2, Gid::from([0u8; 16]));
+        let plant = p.subscribe::<u32>("/wind").unwrap();
+        p.mark_started("/replay");
+        p.mark_started("/plant");
+        out.deliver(&3, Gid::from([0u8; 16]));
+        let got: Vec<u32> =
+            futures::executor::block_on(plant.stream().take(3).map(|r| r.unwrap().0).collect());
+        assert_eq!(got, [1, 2, 3]);
+        // Once all have started, a late subscription is refused.
+        let e = p.subscribe::<u32>("/wind").err().unwrap().to_string();
+        assert!(e.contains("subscribed after 3 sample(s)"), "{e}");
+    }
+
+    #[test]
+    fn a_publisher_holds_back_what_its_dds_writer_would_have_kept() {
+        use ros2_client::qos::History;
+        let latched = |depth| {
+            QosProfile::publisher_default()
+                .durability(Durability::TransientLocal)
+                .history(History::KeepLast { depth })
+        };
+        assert_eq!(held_samples(&latched(48)), 48);
+        assert_eq!(
+            held_samples(&latched(1).history(History::KeepAll)),
+            HELD_SAMPLES
+        );
+        assert_eq!(
+            held_samples(&latched(48).durability(Durability::Volatile)),
+            0
+        );
+    }
+
+    #[test]
     fn a_late_subscriber_and_a_type_clash_are_errors() {
         let p = ipc(&[("/t/plant", &["/t/state"])]);
+        p.mark_started("/t/plant");
         let out = p.advertise::<u32>("/t/state").unwrap();
         out.deliver(&1, Gid::from([0u8; 16]));
         let e = p.subscribe::<u32>("/t/state").err().unwrap().to_string();

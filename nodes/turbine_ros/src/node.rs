@@ -552,7 +552,7 @@ impl RosNode {
                          declares, which intra-process delivery relies on"
                     )));
                 }
-                Outbound::intra_process(dds, intra, &resolved)
+                Outbound::intra_process(dds, qos, intra, &resolved)
             }
         }
     }

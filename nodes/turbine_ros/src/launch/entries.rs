@@ -433,6 +433,14 @@ fn composable_entry(
             "composable node {name} of {container}: an `extra_arg` needs `name` and `value`"
         )));
     }
+    // Checked as the container will check them, before anything starts.
+    for (option, value) in &extra.params {
+        crate::intra_process::load_option(option, &super::option_text(value)).map_err(|e| {
+            ctx.err(format!(
+                "composable node {name} of {container}: `extra_arg` {e}"
+            ))
+        })?;
+    }
     Ok(ComposableSpec {
         label: fully_qualified(namespace.as_deref(), &name),
         pkg,

@@ -219,11 +219,10 @@ impl ProcessSpec {
     /// samples within the process, `turbine_ros::intra_process`).
     pub fn composed_over_dds(&self) -> bool {
         self.composable_nodes.len() > 1
-            && !self.composable_nodes.iter().all(|c| {
-                c.extra_args
-                    .iter()
-                    .any(|(k, v)| k == crate::intra_process::OPTION && option_text(v) == "true")
-            })
+            && !self
+                .composable_nodes
+                .iter()
+                .all(ComposableSpec::intra_process)
     }
 
     /// A container's nodes on its command line, after its own `--ros-args`: for each
@@ -249,9 +248,21 @@ impl ProcessSpec {
     }
 }
 
+impl ComposableSpec {
+    /// Whether it opts in to intra-process delivery (the last `use_intra_process_comms` given,
+    /// as the container reads them).
+    pub fn intra_process(&self) -> bool {
+        self.extra_args
+            .iter()
+            .rev()
+            .find(|(k, _)| k == crate::intra_process::OPTION)
+            .is_some_and(|(_, v)| option_text(v) == "true")
+    }
+}
+
 /// A load option's value as the container reads it (a string without the quotes a parameter's
 /// display gives it).
-fn option_text(v: &ParamValue) -> String {
+pub(crate) fn option_text(v: &ParamValue) -> String {
     match v {
         ParamValue::String(s) => s.clone(),
         v => v.to_string(),

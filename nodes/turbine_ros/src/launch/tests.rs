@@ -284,6 +284,11 @@ fn containers_hold_their_composable_nodes() {
         ParamValue::String("true".into()),
     )];
     assert!(!both.composed_over_dds());
+    // The last of repeated options counts, as in the container.
+    both.composable_nodes[0]
+        .extra_args
+        .push(("use_intra_process_comms".into(), ParamValue::Bool(false)));
+    assert!(!both.composable_nodes[0].intra_process() && both.composed_over_dds());
     both.composable_nodes.truncate(1);
     both.composable_nodes[0].extra_args.clear();
     assert!(!both.composed_over_dds());
@@ -415,6 +420,16 @@ fn bad_containers() {
             "g.yaml",
             "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: \"$(var x)\", name: n}]}\n",
             "$(var x): no launch argument `x`",
+        ),
+        (
+            "h.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: q, name: n, extra_arg: [{name: enable_rosout, value: true}]}]}\n",
+            "composable node n of /c: `extra_arg` unknown load option `enable_rosout` (known: use_intra_process_comms)",
+        ),
+        (
+            "i.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: q, name: n, extra_arg: [{name: use_intra_process_comms, value: 1}]}]}\n",
+            "use_intra_process_comms must be true or false, not `1`",
         ),
     ];
     for (name, text, expected) in cases {
