@@ -282,10 +282,10 @@ pub async fn run(args: ContainerArgs) -> anyhow::Result<()> {
         .collect();
     let labels: Vec<String> = args.nodes.iter().map(|c| c.label.clone()).collect();
     // The intra-process publishers write to DDS once a reader outside wants their topic.
-    let watch = {
+    let watch = (!intra.topics().is_empty()).then(|| {
         let (intra, participant) = (intra.clone(), context.domain_participant());
         tokio::spawn(async move { intra.watch_readers(participant).await })
-    };
+    });
     let mut running = FuturesUnordered::new();
     for (i, c) in args.nodes.into_iter().enumerate() {
         let host = &hosts[i];
@@ -344,7 +344,9 @@ pub async fn run(args: ContainerArgs) -> anyhow::Result<()> {
         }
     }
     drop(running);
-    watch.abort();
+    if let Some(watch) = watch {
+        watch.abort();
+    }
     match failure {
         Some(e) => {
             // Let the FATAL log leave.

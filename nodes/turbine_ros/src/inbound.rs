@@ -198,11 +198,6 @@ impl<M: Send + 'static> Inbound<M> {
         self
     }
 
-    /// Whether its samples come from within the process rather than from DDS.
-    pub fn is_local(&self) -> bool {
-        matches!(self.source, Source::Local(_))
-    }
-
     /// The decoded samples (and errors other than decoding), as
     /// [`Subscription::async_stream`] yields them.
     pub fn async_stream(
@@ -245,14 +240,6 @@ impl<M: Send + 'static> Inbound<M> {
         match s.next().await {
             Some(r) => r,
             None => Err(ReadError::Closed),
-        }
-    }
-
-    /// The DDS subscription, unless the topic is delivered within the process.
-    pub fn dds(&self) -> Option<&Subscription<M>> {
-        match &self.source {
-            Source::Dds(s) => Some(s),
-            Source::Local(_) => None,
         }
     }
 

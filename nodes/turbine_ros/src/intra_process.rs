@@ -100,6 +100,11 @@ trait Wanted: Send + Sync {
     fn want(&self) -> bool;
 }
 
+/// The error of a lock whose holder panicked.
+fn poisoned() -> NodeError {
+    NodeError::Dds("intra-process: a node panicked".into())
+}
+
 /// The topics delivered within one process, and their hubs.
 pub struct IntraProcess {
     /// Resolved names, each with the nodes (fully qualified) that publish it.
@@ -238,10 +243,7 @@ impl IntraProcess {
     }
 
     fn hub<M: Send + 'static>(&self, topic: &str) -> Result<Arc<Mutex<Hub<M>>>, NodeError> {
-        let mut hubs = self
-            .hubs
-            .lock()
-            .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?;
+        let mut hubs = self.hubs.lock().map_err(|_| poisoned())?;
         let any = hubs
             .entry(topic.to_string())
             .or_insert_with(|| {
@@ -269,9 +271,7 @@ impl IntraProcess {
         let hub = self.hub::<M>(topic)?;
         let (tx, rx) = unbounded_channel();
         {
-            let mut h = hub
-                .lock()
-                .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?;
+            let mut h = hub.lock().map_err(|_| poisoned())?;
             if h.published > 0 && h.open.load(Ordering::Acquire) {
                 return Err(NodeError::Dds(format!(
                     "intra-process topic `{topic}`: subscribed after {} sample(s) were published \
@@ -335,12 +335,13 @@ impl<M: Clone + Send + 'static> LocalOutbound<M> {
         };
         h.published += 1;
         let sequence = self.sequence.fetch_add(1, Ordering::Relaxed) + 1;
-        if h.subscribers.is_empty() && h.open.load(Ordering::Acquire) {
+        let open = h.open.load(Ordering::Acquire);
+        if h.subscribers.is_empty() && open {
             return;
         }
         let now = ROSTime::from(SystemTime::now());
         let info = MessageInfo::new(Some(now), Some(now), sequence, gid, None);
-        if !h.open.load(Ordering::Acquire) {
+        if !open {
             h.early.push((m.clone(), info.clone()));
         } else if !h.early.is_empty() {
             h.early = Vec::new();
@@ -375,12 +376,13 @@ impl<M: serde::Serialize + Send> HeldBack<M> {
             return self.dds.publish(m);
         }
         // Beyond its capacity, what its DDS writer would no longer have kept for a late reader.
+        if self.capacity == 0 {
+            return Ok(());
+        }
         if state.samples.len() == self.capacity {
             state.samples.pop_front();
         }
-        if self.capacity > 0 {
-            state.samples.push_back(m);
-        }
+        state.samples.push_back(m);
         Ok(())
     }
 }
@@ -461,7 +463,7 @@ impl<M: serde::Serialize + Clone + Send + 'static> Outbound<M> {
         intra
             .unwanted
             .lock()
-            .map_err(|_| NodeError::Dds("intra-process: a node panicked".into()))?
+            .map_err(|_| poisoned())?
             .push((topic.to_string(), held.clone()));
         Ok(Outbound {
             dds: Dds::HeldBack(held),
