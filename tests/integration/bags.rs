@@ -1,7 +1,7 @@
 //! Recorded runs: a study recorded with `record:=DIR` (rosbag2, MCAP) and read back by our
 //! `turbine report` and by readers nobody here wrote (Python `rosbags`, `mcap` +
 //! `mcap-ros2-support`, `pymcap-cli doctor`); a bag rewritten by rosbags' own writer; broken
-//! bags. ROS domains 90–95.
+//! bags; a study recorded in one container. ROS domains 66 and 90–95.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -152,6 +152,49 @@ fn a_study_recorded_with_its_monitors_keeps_every_state_and_its_monitor_findings
     // The γ = 0.7 turbine's monitor raised its alarm; the bag's report says so too.
     let alarms = &from_bag["results"][3]["monitor"]["alarms"];
     assert!(!alarms.as_array().unwrap().is_empty(), "{alarms}");
+}
+
+/// The recorder composed with the whole study (`composition:=host`): it takes every sample
+/// within the process, and the bag holds what the per-turbine layout's recorder writes over DDS
+/// (the counts of the monitored study above), from which `turbine report` rebuilds the study.
+#[test]
+fn a_study_recorded_in_one_container_keeps_every_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = 4464;
+    let (live, out) = record_study(
+        dir.path(),
+        rows,
+        66,
+        &["monitor:=true", "composition:=host"],
+        Duration::from_secs(240),
+    );
+    assert!(out.contains("[launch] all 1 processes finished"), "{out}");
+    assert_eq!(recorded_count(&out, "/wind"), rows as u64);
+    assert_eq!(recorded_count(&out, "/clock"), rows as u64);
+    for ns in ["/gamma_1_0", "/gamma_0_9", "/gamma_0_8", "/gamma_0_7"] {
+        assert_eq!(
+            recorded_count(&out, &format!("{ns}/generator_state")),
+            2 * rows as u64,
+            "{ns}"
+        );
+        for topic in ["torque_command", "sample_energy", "monitor_sample"] {
+            assert_eq!(
+                recorded_count(&out, &format!("{ns}/{topic}")),
+                rows as u64,
+                "{ns}/{topic}"
+            );
+        }
+    }
+    let from_bag = report_of(&dir.path().join("bag"), &[]);
+    assert_same_study(&live, &from_bag);
+    for (l, b) in live["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(from_bag["results"].as_array().unwrap())
+    {
+        assert_eq!(l["monitor"], b["monitor"], "γ {}", l["gamma"]);
+    }
 }
 
 #[test]

@@ -1,7 +1,8 @@
 //! Composition: several nodes in one `turbine_container` process on one DDS participant. The
 //! paper study composed (6 processes) reports what it reports as 10 separate processes; a dead
 //! container stops the launch; composed nodes keep their own names and parameters in the graph;
-//! bad container input is refused. ROS domains 96, 97, 100 and 101.
+//! bad container input is refused; the whole study in one container. ROS domains 47, 96, 97, 100
+//! and 101.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -93,6 +94,59 @@ fn paper_study_composed_equals_separate_processes() {
     assert_eq!(composed["wind"]["samples"], MONTH as u64);
     assert_energies_match(&composed, &separate, 1e-12);
     assert_results_match(&composed, &in_process(MONTH, &[]), 1e-9);
+}
+
+/// `composition:=host`: the replay, the accountant and every turbine's nodes in one container,
+/// each sample handed over within the process (topics published in the turbines' namespaces by
+/// the accountant included): the report the per-turbine containers give, to the last bit.
+#[test]
+fn paper_study_in_one_container_equals_the_containers_per_turbine() {
+    let month = format!("max_samples:={MONTH}");
+    let (host, out_h, err_h) = launch_with_output(
+        "paper_study.launch.yaml",
+        47,
+        &[month.clone(), "composition:=host".into()],
+        Duration::from_secs(180),
+    );
+    let (per_turbine, _) = launch(
+        "paper_study.launch.yaml",
+        47,
+        std::slice::from_ref(&month),
+        Duration::from_secs(180),
+    );
+    assert!(
+        out_h.contains("[launch] all 1 processes finished"),
+        "{out_h}"
+    );
+    assert!(
+        out_h.contains("[launch] started /study_container (pid "),
+        "{out_h}"
+    );
+    let delivery = err_h
+        .lines()
+        .find(|l| l.contains("[study_container]: intra-process delivery of "))
+        .unwrap_or_else(|| panic!("no intra-process line\n{err_h}"));
+    for topic in [
+        "*/energy",
+        "/clock",
+        "/study_progress",
+        "/wind",
+        "/gamma_0_7/sample_energy",
+        "/gamma_0_7/monitor_sample",
+    ] {
+        assert!(delivery.contains(topic), "{topic}: {delivery}");
+    }
+    check_execution(&host, 4, "graph");
+    assert_eq!(host["wind"]["samples"], MONTH as u64);
+    assert_energies_match(&host, &per_turbine, 0.0);
+    for (h, p) in host["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(per_turbine["results"].as_array().unwrap())
+    {
+        assert_eq!(h["monitor"], p["monitor"], "γ {}", h["gamma"]);
+    }
 }
 
 #[test]

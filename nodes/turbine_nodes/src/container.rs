@@ -210,7 +210,13 @@ pub fn intra_process_topics(nodes: &[Composed]) -> Arc<IntraProcess> {
             .plugin
             .publishes
             .iter()
-            .map(|t| c.identity.resolve(t, &c.args.remaps))
+            .map(|t| {
+                if c.plugin.publishes_elsewhere.contains(t) {
+                    format!("{}{t}", intra_process::ANY_NAMESPACE)
+                } else {
+                    c.identity.resolve(t, &c.args.remaps)
+                }
+            })
             .collect();
         (c.label.clone(), topics)
     }))

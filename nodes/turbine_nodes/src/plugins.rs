@@ -28,6 +28,10 @@ pub struct Plugin {
     pub handles_signals: bool,
     /// The topics it publishes (names as the node uses them, before its namespace and remaps).
     pub publishes: &'static [&'static str],
+    /// Those of its `publishes` that it publishes in the namespaces its parameters name (the
+    /// accountant's `energy` of each turbine), not its own: intra-process delivery takes them
+    /// in any namespace.
+    pub publishes_elsewhere: &'static [&'static str],
     /// The topics it subscribes.
     pub subscribes: &'static [&'static str],
     /// The body.
@@ -59,6 +63,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "replays the wind series and /clock, flow-controlled by the accountant",
         handles_signals: false,
         publishes: &[WIND, CLOCK],
+        publishes_elsewhere: &[],
         subscribes: &[STUDY_PROGRESS, RECORD_ACK],
         run: body!(wind_replay),
     },
@@ -68,6 +73,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "the MPPT / regime controller of one turbine",
         handles_signals: false,
         publishes: &[TORQUE_COMMAND],
+        publishes_elsewhere: &[],
         subscribes: &[
             WIND,
             GENERATOR_STATE,
@@ -84,6 +90,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "the drive train with the torque deviation factor gamma",
         handles_signals: false,
         publishes: &[GENERATOR_STATE, SAMPLE_ENERGY],
+        publishes_elsewhere: &[],
         subscribes: &[WIND, TORQUE_COMMAND, STUDY_PROGRESS, RECORD_ACK],
         run: body!(generator_plant),
     },
@@ -93,6 +100,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "estimates gamma from speed, torque reference and metered power; alarms on /diagnostics",
         handles_signals: false,
         publishes: &[GAMMA_ESTIMATE, MONITOR_SAMPLE, DIAGNOSTICS],
+        publishes_elsewhere: &[],
         subscribes: &[
             GENERATOR_STATE,
             TORQUE_COMMAND,
@@ -108,6 +116,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "books every turbine's energy, drives the flow control, writes the report",
         handles_signals: false,
         publishes: &[ENERGY, STUDY_PROGRESS],
+        publishes_elsewhere: &[ENERGY],
         subscribes: &[SAMPLE_ENERGY, MONITOR_SAMPLE, UNDECODABLE, RECORD_ACK],
         run: body!(energy_accountant),
     },
@@ -117,6 +126,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "records the study into a rosbag2 bag (MCAP), losing nothing",
         handles_signals: true,
         publishes: &[RECORD_ACK],
+        publishes_elsewhere: &[RECORD_ACK],
         subscribes: &["*"],
         run: body!(bag_recorder),
     },
@@ -126,6 +136,7 @@ pub const PLUGINS: &[Plugin] = &[
         description: "serves the study's topics to Foxglove over WebSocket",
         handles_signals: false,
         publishes: &[],
+        publishes_elsewhere: &[],
         subscribes: &[
             WIND,
             CLOCK,

@@ -60,6 +60,11 @@ use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 
 use crate::error::NodeError;
 
+/// The prefix of a declared topic that a node publishes in namespaces its parameters name
+/// (the accountant's `energy` of each turbine it serves): `*/energy` stands for every topic
+/// whose last name is `energy`.
+pub const ANY_NAMESPACE: &str = "*/";
+
 /// The name of the load option (a composable node's `extra_arg`) that opts a node in.
 pub const OPTION: &str = "use_intra_process_comms";
 
@@ -131,7 +136,7 @@ struct Hub<M> {
 
 impl IntraProcess {
     /// The process's intra-process topics: `(node, resolved topics it publishes)` for every node
-    /// that opts in.
+    /// that opts in (a topic may be [`ANY_NAMESPACE`] and a last name).
     pub fn new<I, T>(publishers: I) -> Arc<IntraProcess>
     where
         I: IntoIterator<Item = (String, T)>,
@@ -166,7 +171,7 @@ impl IntraProcess {
         if self.nodes.contains(node) {
             started.insert(node.to_string());
         }
-        if started.len() == self.nodes.len() {
+        if started.len() == self.nodes.len() && !self.open.load(Ordering::Acquire) {
             self.open.store(true, Ordering::Release);
             self.all_started.send_replace(true);
         }
@@ -174,6 +179,10 @@ impl IntraProcess {
 
     /// Marks `node` started and waits until every opted-in node has.
     pub async fn started(&self, node: &str) {
+        // Once open, at once: `async_take` asks at every sample.
+        if self.open.load(Ordering::Acquire) {
+            return;
+        }
         let mut all = self.all_started.subscribe();
         self.mark_started(node);
         let _ = all.wait_for(|s| *s).await;
@@ -232,14 +241,26 @@ impl IntraProcess {
         &self.local
     }
 
+    /// The publishers of `topic` (resolved): those that declared it, and those that declared
+    /// its last name in any namespace ([`ANY_NAMESPACE`]).
+    fn publishers_of(&self, topic: &str) -> impl Iterator<Item = &BTreeSet<String>> {
+        let base = topic.rsplit('/').next().unwrap_or(topic);
+        let pattern = format!("{ANY_NAMESPACE}{base}");
+        let exact = self.local.get(topic);
+        let anywhere = (pattern != topic)
+            .then(|| self.local.get(&pattern))
+            .flatten();
+        exact.into_iter().chain(anywhere)
+    }
+
     /// Whether `topic` (resolved) is delivered within the process.
     pub fn is_local(&self, topic: &str) -> bool {
-        self.local.contains_key(topic)
+        self.publishers_of(topic).next().is_some()
     }
 
     /// Whether `node` (fully qualified) declared `topic` (resolved) among those it publishes.
     pub fn declares(&self, node: &str, topic: &str) -> bool {
-        self.local.get(topic).is_some_and(|n| n.contains(node))
+        self.publishers_of(topic).any(|n| n.contains(node))
     }
 
     fn hub<M: Send + 'static>(&self, topic: &str) -> Result<Arc<Mutex<Hub<M>>>, NodeError> {
@@ -587,6 +608,45 @@ mod tests {
         p.readers_seen(&seen(&["/t/state", "/t/energy"]));
         assert_eq!(state.0.load(Ordering::Relaxed), 1);
         assert!(p.unwanted.lock().unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_topic_declared_in_any_namespace_is_local_by_its_last_name() {
+        let p = ipc(&[
+            ("/accountant", &["*/energy", "/study_progress"]),
+            ("/t/plant", &["/t/sample_energy"]),
+        ]);
+        for t in [
+            "/t/energy",
+            "/u/energy",
+            "/energy",
+            "/study_progress",
+            "/t/sample_energy",
+        ] {
+            assert!(p.is_local(t), "{t}");
+        }
+        assert!(p.declares("/accountant", "/gamma_0_9/energy"));
+        assert!(!p.declares("/t/plant", "/t/energy"));
+        assert!(!p.declares("/accountant", "/t/sample_energy"));
+        for t in ["/t/energy_total", "/t/energy/x", "/wind"] {
+            assert!(!p.is_local(t), "{t}");
+        }
+    }
+
+    /// Once every node has started, asking again (`async_take` does, at every sample) neither
+    /// waits nor wakes anyone.
+    #[test]
+    fn started_returns_at_once_when_open() {
+        let p = ipc(&[("/replay", &["/wind"]), ("/plant", &[])]);
+        p.mark_started("/replay");
+        assert!(!p.open.load(Ordering::Acquire));
+        p.mark_started("/plant");
+        assert!(p.open.load(Ordering::Acquire));
+        let mut all = p.all_started.subscribe();
+        all.mark_unchanged();
+        futures::executor::block_on(p.started("/plant"));
+        p.mark_started("/replay");
+        assert!(!all.has_changed().unwrap(), "no second notification");
     }
 
     #[test]

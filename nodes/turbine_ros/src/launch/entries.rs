@@ -1,5 +1,5 @@
 //! The action tree of a launch file: `arg`, `let`, `node`, `node_container` with its
-//! `composable_node`s, `executable`, `include`, `group`, `push-ros-namespace`, and the `if` /
+//! `composable_node`s, `load_composable_node`, `executable`, `include`, `group`, `push-ros-namespace`, and the `if` /
 //! `unless` conditions, turned into the processes of a [`LaunchPlan`].
 
 use std::collections::BTreeMap;
@@ -71,6 +71,17 @@ pub(super) fn run_entries(
                         }
                     },
                 };
+                // launch's `choice: [{value: …}]`: the values the argument may take.
+                let choices: Vec<String> = list(get(body, "choice"))
+                    .into_iter()
+                    .filter_map(|c| get(c, "value").and_then(text_of))
+                    .collect();
+                if !choices.is_empty() && !choices.contains(&value) {
+                    return Err(ctx.err(format!(
+                        "argument `{name}`: `{value}` is not one of its choices ({})",
+                        choices.join(", ")
+                    )));
+                }
                 ctx.vars.insert(name, value);
             }
             "let" => {
@@ -84,11 +95,16 @@ pub(super) fn run_entries(
                 ctx.vars.insert(name, value);
             }
             "node" => plan.processes.push(node_entry(body, ctx)?),
-            "node_container" => plan.processes.push(container_entry(body, ctx)?),
+            "node_container" => {
+                let spec = container_entry(body, ctx)?;
+                plan.containers.push(spec.label.clone());
+                plan.processes.push(spec);
+            }
+            "load_composable_node" => load_entry(body, ctx, plan)?,
             "composable_node" => {
                 return Err(ctx.err(
                     "`composable_node` belongs in a `node_container`'s `composable_node:` list \
-                     (loading into a running container, `load_composable_node`, is not supported)",
+                     or a `load_composable_node`'s",
                 ));
             }
             "executable" => {
@@ -201,7 +217,7 @@ pub(super) fn run_entries(
             }
             other => {
                 return Err(ctx.err(format!(
-                    "unsupported launch entry `{other}` (supported: arg, let, node, node_container, executable, include, group, push-ros-namespace, for_each, for)"
+                    "unsupported launch entry `{other}` (supported: arg, let, node, node_container, load_composable_node, executable, include, group, push-ros-namespace, for_each, for)"
                 )));
             }
         }
@@ -371,18 +387,82 @@ fn container_entry(body: &Yaml, ctx: &Context<'_>) -> Result<ProcessSpec, Launch
             "`node_container` {container_name} needs a `name` (launch_ros requires name and namespace)"
         )));
     }
-    let entries = list(get(body, "composable_node"));
-    if entries.is_empty() {
-        return Err(ctx.err(format!(
-            "`node_container` {container_name} has no `composable_node:` entries (loading into a \
-             running container is not supported)"
-        )));
-    }
-    for c in entries {
+    // Its nodes may also come from `load_composable_node` entries after it (see
+    // `check_containers`).
+    for c in list(get(body, "composable_node")) {
         spec.composable_nodes
             .push(composable_entry(c, ctx, &container_name)?);
     }
     Ok(spec)
+}
+
+/// A `load_composable_node` (launch_ros' `LoadComposableNodes`): its `composable_node:` list
+/// joins the container that `target` names (fully qualified, or relative to the pushed
+/// namespace), which must be a `node_container` declared before it in this launch — the
+/// launcher starts a container with all its nodes, so loading into one started elsewhere (what
+/// `ros2 launch` does over the container's `_container/load_node` service) is not supported.
+fn load_entry(body: &Yaml, ctx: &Context<'_>, plan: &mut LaunchPlan) -> Result<(), LaunchError> {
+    let target = get(body, "target")
+        .and_then(text_of)
+        .ok_or_else(|| ctx.err("`load_composable_node` needs a `target` (the container's name)"))?;
+    let target = ctx.subst(&target)?;
+    let target = if target.starts_with('/') {
+        target
+    } else {
+        fully_qualified(ctx.current_namespace().as_deref(), &target)
+    };
+    if !plan.containers.contains(&target) {
+        let known = if plan.containers.is_empty() {
+            "none".to_string()
+        } else {
+            plan.containers.join(", ")
+        };
+        return Err(ctx.err(format!(
+            "`load_composable_node`: no `node_container` {target} is declared before it in this \
+             launch (declared: {known}; loading into a container started elsewhere is not \
+             supported)"
+        )));
+    }
+    let entries = list(get(body, "composable_node"));
+    if entries.is_empty() {
+        return Err(ctx.err(format!(
+            "`load_composable_node` into {target} has no `composable_node:` entries"
+        )));
+    }
+    let mut nodes = Vec::with_capacity(entries.len());
+    for c in entries {
+        nodes.push(composable_entry(c, ctx, &target)?);
+    }
+    if let Some(spec) = plan.processes.iter_mut().find(|p| p.label == target) {
+        spec.composable_nodes.extend(nodes);
+    }
+    Ok(())
+}
+
+/// Every `node_container` of the plan got nodes (from its own list or a
+/// `load_composable_node`), and no two nodes of one container share a name.
+pub(super) fn check_containers(plan: &LaunchPlan, ctx: &Context<'_>) -> Result<(), LaunchError> {
+    for name in &plan.containers {
+        let Some(spec) = plan.processes.iter().find(|p| &p.label == name) else {
+            continue;
+        };
+        if spec.composable_nodes.is_empty() {
+            return Err(ctx.err(format!(
+                "`node_container` {name} has no composable nodes: give it a `composable_node:` \
+                 list or load nodes into it with `load_composable_node` (target: {name})"
+            )));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for c in &spec.composable_nodes {
+            if !seen.insert(c.label.as_str()) {
+                return Err(ctx.err(format!(
+                    "`node_container` {name}: two composable nodes are named {}",
+                    c.label
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn composable_entry(

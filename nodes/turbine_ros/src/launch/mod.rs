@@ -1,6 +1,7 @@
 //! ROS 2 YAML launch files (`*.launch.yaml`), the subset this project uses, read without ROS:
-//! `arg`, `let`, `node`, `node_container` (with `composable_node` entries: `pkg`, `plugin`,
-//! `name`, `namespace`, `param`, `remap`, `extra_arg`), `executable`, `include`, `group` (with
+//! `arg` (with `choice: [{value}]`), `let`, `node`, `node_container` (with `composable_node` entries: `pkg`, `plugin`,
+//! `name`, `namespace`, `param`, `remap`, `extra_arg`), `load_composable_node` (`target`: a
+//! `node_container` declared before it; its `composable_node` entries join it), `executable`, `include`, `group` (with
 //! `push-ros-namespace`), `param`, `remap`, `env`, `if`/`unless`, and the substitutions
 //! `$(var x)`, `$(env X [default])`, `$(dirname)`, `$(find-pkg-share pkg)`.
 //!
@@ -142,6 +143,8 @@ pub struct LaunchPlan {
     pub processes: Vec<ProcessSpec>,
     /// The launch arguments' final values.
     pub args: BTreeMap<String, String>,
+    /// The labels of the `node_container` processes, which `load_composable_node` targets.
+    pub containers: Vec<String>,
 }
 
 impl NodeRos {
@@ -449,6 +452,7 @@ pub(super) fn load_into(
     }
     run_entries(entries, &mut ctx, given, plan)?;
     if top {
+        entries::check_containers(plan, &ctx)?;
         plan.args = ctx.vars.clone();
     }
     Ok(())

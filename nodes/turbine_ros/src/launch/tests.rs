@@ -383,13 +383,95 @@ launch:
 }
 
 #[test]
+fn load_composable_node_joins_a_declared_container() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(
+        d.path(),
+        "host.launch.yaml",
+        r#"
+launch:
+- arg: {name: monitor, default: "false"}
+- node_container: {exec: turbine_container, name: host, namespace: ''}
+- group:
+    children:
+    - push-ros-namespace: {namespace: t1}
+    - load_composable_node:
+        target: /host
+        composable_node:
+        - {pkg: turbine_nodes, plugin: turbine_nodes::GeneratorPlant, name: generator_plant}
+    - load_composable_node:
+        if: "$(var monitor)"
+        target: /host
+        composable_node:
+        - {pkg: turbine_nodes, plugin: turbine_nodes::TorqueMonitor, name: torque_monitor}
+- node: {pkg: turbine_nodes, exec: wind_replay, name: wind_replay}
+- load_composable_node:
+    target: host
+    composable_node:
+    - {pkg: turbine_nodes, plugin: turbine_nodes::EnergyAccountant, name: energy_accountant}
+"#,
+    );
+    let nodes = |plan: &LaunchPlan| -> Vec<String> {
+        plan.processes[0]
+            .composable_nodes
+            .iter()
+            .map(|c| c.label.clone())
+            .collect()
+    };
+    let plan = load(&f, &[], &no_share).unwrap();
+    assert_eq!(plan.processes.len(), 2);
+    assert_eq!(plan.containers, ["/host"]);
+    assert!(plan.processes[0].is_container());
+    assert_eq!(nodes(&plan), ["/t1/generator_plant", "/energy_accountant"]);
+    let plan = load(&f, &[("monitor".into(), "true".into())], &no_share).unwrap();
+    assert_eq!(
+        nodes(&plan),
+        [
+            "/t1/generator_plant",
+            "/t1/torque_monitor",
+            "/energy_accountant"
+        ]
+    );
+}
+
+#[test]
 fn bad_containers() {
     let d = tempfile::tempdir().unwrap();
     let cases = [
         (
             "a.yaml",
             "launch:\n- node_container: {exec: turbine_container, name: c}\n",
-            "`node_container` /c has no `composable_node:` entries",
+            "`node_container` /c has no composable nodes: give it a `composable_node:` list or load nodes into it with `load_composable_node` (target: /c)",
+        ),
+        (
+            "a1.yaml",
+            "launch:\n- arg: {name: composition, default: yes, choice: [{value: 'true'}, {value: 'false'}, {value: host}]}\n",
+            "argument `composition`: `yes` is not one of its choices (true, false, host)",
+        ),
+        (
+            "a2.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c}\n- load_composable_node: {target: /d, composable_node: [{pkg: p, plugin: q, name: n}]}\n",
+            "`load_composable_node`: no `node_container` /d is declared before it in this launch (declared: /c;",
+        ),
+        (
+            "a3.yaml",
+            "launch:\n- load_composable_node: {target: c, composable_node: [{pkg: p, plugin: q, name: n}]}\n- node_container: {exec: turbine_container, name: c}\n",
+            "no `node_container` /c is declared before it in this launch (declared: none;",
+        ),
+        (
+            "a4.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c}\n- load_composable_node: {target: /c}\n",
+            "`load_composable_node` into /c has no `composable_node:` entries",
+        ),
+        (
+            "a5.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c, composable_node: [{pkg: p, plugin: q, name: n}]}\n- load_composable_node: {target: /c, composable_node: [{pkg: p, plugin: r, name: n}]}\n",
+            "`node_container` /c: two composable nodes are named /n",
+        ),
+        (
+            "a6.yaml",
+            "launch:\n- node_container: {exec: turbine_container, name: c}\n- load_composable_node: {composable_node: [{pkg: p, plugin: q, name: n}]}\n",
+            "`load_composable_node` needs a `target`",
         ),
         (
             "b.yaml",
