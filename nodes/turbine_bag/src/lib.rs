@@ -8,6 +8,7 @@ pub mod metadata;
 pub mod reader;
 pub mod recorded;
 pub mod reindex;
+pub mod threaded;
 pub mod writer;
 
 use std::path::Path;
@@ -16,6 +17,7 @@ pub use metadata::{BagMetadata, MetadataVersion, OfferedQos, TopicRecord};
 pub use reader::{Bag, BagMessage};
 pub use recorded::{RecordedRun, custom_keys};
 pub use reindex::{Reindexed, reindex};
+pub use threaded::BagThread;
 pub use writer::{BagOptions, BagWriter, TopicId};
 
 /// What can go wrong with a bag.

@@ -32,7 +32,7 @@ impl Default for BagOptions {
 
 /// A topic added to a [`BagWriter`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TopicId(usize);
+pub struct TopicId(pub(crate) usize);
 
 struct Topic {
     record: TopicRecord,

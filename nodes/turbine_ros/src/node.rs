@@ -238,8 +238,13 @@ impl NodeHost {
         args: RosArgs,
         sets: &mut [&mut dyn Parameters],
     ) -> Result<RosNode, NodeError> {
-        let mut node = RosNode::start_on(self.context.as_ref(), default_name, args, sets)?;
-        node.intra = self.intra.clone();
+        let node = RosNode::create(
+            self.context.as_ref(),
+            self.intra.clone(),
+            default_name,
+            args,
+            sets,
+        )?;
         let _ = self.fatal.set(node.logger.clone());
         Ok(node)
     }
@@ -344,6 +349,18 @@ impl RosNode {
         args: RosArgs,
         sets: &mut [&mut dyn Parameters],
     ) -> Result<RosNode, NodeError> {
+        RosNode::create(context, None, default_name, args, sets)
+    }
+
+    /// As [`RosNode::start_on`], delivering and receiving `intra`'s topics within the process
+    /// when given — its `/clock` too, when the process's replay publishes it.
+    fn create(
+        context: Option<&Context>,
+        intra: Option<Arc<IntraProcess>>,
+        default_name: &str,
+        args: RosArgs,
+        sets: &mut [&mut dyn Parameters],
+    ) -> Result<RosNode, NodeError> {
         let identity = NodeIdentity::new(
             args.namespace.as_deref().unwrap_or("/"),
             args.node_name.as_deref().unwrap_or(default_name),
@@ -418,6 +435,9 @@ impl RosNode {
             ros_node.identity.namespace.clone(),
             counts_pub,
         )));
+        // After the `/undecodable_input` writer, which stays on DDS (the accountant reads it
+        // from every node, in the process or not).
+        ros_node.intra = intra;
         if let Some(now) = ros_node.logger.sim_time() {
             ros_node.follow_clock(now)?;
         }
@@ -435,7 +455,13 @@ impl RosNode {
         let qos = QosProfile::publisher_default()
             .reliability_best_effort()
             .history(qos::History::KeepLast { depth: 1 });
-        let sub = self.subscription::<turbine_interfaces::Clock>("/clock", &qos)?;
+        // Of a `/clock` published in the process, its hub's samples, taken at once: waiting for
+        // the other nodes' start (`Inbound::gated`) would mark this node started before it
+        // has made its own subscriptions.
+        let sub = match self.intra.as_ref().filter(|i| i.is_local("/clock")) {
+            Some(intra) => Inbound::local(intra.subscribe("/clock")?, "/clock".into()),
+            None => self.subscription::<turbine_interfaces::Clock>("/clock", &qos)?,
+        };
         tokio::spawn(async move {
             let mut clock = Box::pin(sub.async_stream());
             while let Some(m) = clock.next().await {

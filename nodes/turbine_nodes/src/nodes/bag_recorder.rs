@@ -12,10 +12,13 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use crate::{RECORDER_SILENCE, StudyParams, WindParams, energy_qos, step_qos, topics, wind_qos};
 use anyhow::{Context as _, Result, anyhow, bail};
+use futures::FutureExt;
 use futures::stream::{SelectAll, Stream, StreamExt};
 use ros2_client::QosProfile;
 use ros2_client::qos;
-use turbine_bag::{BagOptions, BagWriter, MetadataVersion, OfferedQos, TopicId, custom_keys};
+use turbine_bag::{
+    BagOptions, BagThread, BagWriter, MetadataVersion, OfferedQos, TopicId, custom_keys,
+};
 use turbine_core::parameter_struct;
 use turbine_core::{TurbineParams, params::file::to_params_file};
 use turbine_interfaces::cdr::to_cdr;
@@ -64,6 +67,10 @@ struct Received {
 }
 
 type Incoming = Pin<Box<dyn Stream<Item = Result<Received>>>>;
+
+/// At most this many waiting messages are recorded in one go, before the recorder looks at its
+/// other inputs (the study's progress, discovery, a stop).
+const BURST: usize = 256;
 
 /// What the study's messages say about their place in the run.
 trait Sequenced {
@@ -256,14 +263,16 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     } else {
         "jazzy"
     };
-    let mut bag = BagWriter::create(
+    // Written on a thread of its own: composed with the study, this node shares one thread
+    // with all of its nodes.
+    let mut bag = BagThread::spawn(BagWriter::create(
         &PathBuf::from(&settings.output),
         BagOptions {
             version,
             ros_distro: distro.into(),
             custom_data: custom,
         },
-    )?;
+    )?)?;
 
     let own_ns = node.identity().namespace.clone();
     // Fully qualified, as discovery names the topics this recorder compares with.
@@ -344,7 +353,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     // Our reader: as reliable/durable as offered, as deep as the nodes' data readers.
     let reader_qos = |q: &QosProfile| crate::reader_qos(q.clone());
     let add = |node: &mut RosNode,
-               bag: &mut BagWriter,
+               bag: &mut BagThread,
                recorded: &mut Vec<Recorded>,
                plants: &mut Vec<PlantAcks>,
                incoming: &mut SelectAll<Incoming>,
@@ -471,41 +480,53 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         let quiet = tokio::time::sleep_until(stop_at);
         tokio::select! {
             m = incoming.next(), if !incoming.is_empty() => {
-                let Some(m) = m else { continue };
-                let m = m?;
-                last_message = tokio::time::Instant::now();
-                let r = &mut recorded[m.topic];
-                bag.write(r.id, now_ns(), m.sent_ns, &m.cdr)?;
-                total = total.or(m.total);
-                if let Some(pos) = m.position {
-                    if let Some(problem) = sequence_problem(r, pos) {
-                        losses.push(problem);
+                // This message and those already waiting behind it, up to BURST: the select
+                // and its timer are set up once for them, not per message.
+                let mut next = m;
+                let mut burst = 0;
+                while let Some(m) = next {
+                    let m = m?;
+                    let r = &mut recorded[m.topic];
+                    bag.write(r.id, now_ns(), m.sent_ns, m.cdr)?;
+                    total = total.or(m.total);
+                    if let Some(pos) = m.position {
+                        if let Some(problem) = sequence_problem(r, pos) {
+                            losses.push(problem);
+                        }
+                        if r.last.is_none_or(|l| pos > l) {
+                            r.last = Some(pos);
+                        }
+                        if r.name == wind_topic {
+                            wind_last = Some(pos.0);
+                        }
+                        if let Some(p) = r.plant {
+                            plants[p].pending.push_back(pos);
+                        }
                     }
-                    if r.last.is_none_or(|l| pos > l) {
-                        r.last = Some(pos);
+                    // Acknowledge states whose wind sample is in the bag too.
+                    for p in &mut plants {
+                        while let Some(&pos) = p.pending.front()
+                            && wind_last.is_some_and(|w| pos.0 <= w)
+                        {
+                            p.pending.pop_front();
+                            p.last = pos;
+                            p.acked += 1;
+                        }
+                        // The first acknowledgement at once: a plant that did not wait for this
+                        // recorder (it joined a running study) starts waiting now.
+                        if p.acked >= p.announced + ack_every || (p.announced == 0 && p.acked > 0) {
+                            p.announced = p.acked;
+                            acknowledge(p, node.now(), true)?;
+                        }
                     }
-                    if r.name == wind_topic {
-                        wind_last = Some(pos.0);
+                    burst += 1;
+                    if burst == BURST {
+                        break;
                     }
-                    if let Some(p) = r.plant {
-                        plants[p].pending.push_back(pos);
-                    }
+                    next = incoming.next().now_or_never().flatten();
                 }
-                // Acknowledge states whose wind sample is in the bag too.
-                for p in &mut plants {
-                    while let Some(&pos) = p.pending.front()
-                        && wind_last.is_some_and(|w| pos.0 <= w)
-                    {
-                        p.pending.pop_front();
-                        p.last = pos;
-                        p.acked += 1;
-                    }
-                    // The first acknowledgement at once: a plant that did not wait for this
-                    // recorder (it joined a running study) starts waiting now.
-                    if p.acked >= p.announced + ack_every || (p.announced == 0 && p.acked > 0) {
-                        p.announced = p.acked;
-                        acknowledge(p, node.now(), true)?;
-                    }
+                if burst > 0 {
+                    last_message = tokio::time::Instant::now();
                 }
             }
             p = progress.next() => {
@@ -598,7 +619,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             (None, Some(why)) => format!("interrupted by the study's failure ({why})"),
             (None, None) => turbine_bag::recorded::ENDED_COMPLETE.to_string(),
         },
-    );
+    )?;
     let meta = bag.finish()?;
     node.info(&format!(
         "bag {} finished: {} messages ({})",
