@@ -190,7 +190,12 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 &topics::of_turbine(ns, topics::ENERGY),
                 &turbine_ros::node::data_qos(10),
             )?,
-            monitor: MonitorBooks::default(),
+            // The γ̂ series of the report's figure: allocated once, not grown by doubling.
+            monitor: if study.monitor {
+                MonitorBooks::with_capacity(series.len())
+            } else {
+                MonitorBooks::default()
+            },
             truths: VecDeque::new(),
             summaries: VecDeque::new(),
             monitored: 0,
@@ -367,9 +372,14 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         run.reference = ideal_reference(&turbine, &series, method, &ext)?;
         source = turbine_core::study::books::ReferenceSource::InProcess;
     }
+    // Moved, not copied: the series are the accountant's largest memory.
     let monitors: Vec<_> = books
-        .iter()
-        .map(|b| study.monitor.then(|| b.monitor.result()))
+        .iter_mut()
+        .map(|b| {
+            study
+                .monitor
+                .then(|| std::mem::take(&mut b.monitor).into_result())
+        })
         .collect();
     let mut report = if ext.compensate {
         // The graph's turbines compensated; what they would have delivered without it comes
