@@ -37,12 +37,14 @@ pub enum CdrError {
 
 /// A message as little-endian CDR with its encapsulation header.
 pub fn to_cdr<M: Serialize>(message: &M) -> Vec<u8> {
-    let mut out = HEADER_LE.to_vec();
+    // One allocation (a recorder encodes every message of a study): the header, then the body,
+    // whose alignment the serialiser counts from its own first byte, as CDR's is from the end
+    // of the encapsulation header. The size hint is cdr_encoding's own `to_vec`'s.
+    let mut out = Vec::with_capacity(HEADER_LE.len() + 2 * std::mem::size_of_val(message));
+    out.extend_from_slice(&HEADER_LE);
     // Serialising a plain struct of primitives, strings and arrays into a Vec cannot fail.
-    out.extend(
-        cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message)
-            .expect("CDR serialisation of a message into memory"),
-    );
+    cdr_encoding::to_writer::<M, byteorder::LittleEndian, _>(&mut out, message)
+        .expect("CDR serialisation of a message into memory");
     out
 }
 
@@ -95,6 +97,10 @@ mod tests {
         };
         let bytes = to_cdr(&w);
         assert_eq!(&bytes[..4], &HEADER_LE);
+        // The body as cdr_encoding encodes it alone: its alignment counts from the body's start.
+        let body = cdr_encoding::to_vec::<WindSample, byteorder::LittleEndian>(&w).unwrap();
+        assert_eq!(&bytes[4..], &body[..]);
+        assert_eq!(bytes.len(), 4 + body.len());
         let back: WindSample = from_cdr(&bytes, "turbine_msgs/msg/WindSample").unwrap();
         assert_eq!(back, w);
         assert!(matches!(

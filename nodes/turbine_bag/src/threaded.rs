@@ -10,6 +10,7 @@
 //! lost silently.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender, SyncSender, channel, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -48,6 +49,8 @@ pub struct BagThread {
     thread: Option<JoinHandle<()>>,
     /// The first failed write, until a call reports it.
     failed: Arc<Mutex<Option<BagError>>>,
+    /// Whether `failed` holds one (read at every write without taking the lock).
+    has_failed: Arc<AtomicBool>,
     /// Messages handed over per topic (by [`TopicId`] order).
     counts: Vec<u64>,
     /// The batch under way.
@@ -61,11 +64,12 @@ impl BagThread {
         let dir = writer.dir().to_path_buf();
         let (queue, commands) = sync_channel(QUEUE);
         let failed = Arc::new(Mutex::new(None));
+        let has_failed = Arc::new(AtomicBool::new(false));
         let thread = std::thread::Builder::new()
             .name("bag writer".into())
             .spawn({
-                let failed = failed.clone();
-                move || serve(writer, commands, failed)
+                let (failed, has_failed) = (failed.clone(), has_failed.clone());
+                move || serve(writer, commands, failed, has_failed)
             })
             .map_err(|e| BagError::Io {
                 path: dir.display().to_string(),
@@ -75,6 +79,7 @@ impl BagThread {
             queue,
             thread: Some(thread),
             failed,
+            has_failed,
             counts: Vec::new(),
             batch: Vec::with_capacity(BATCH),
             dir,
@@ -169,8 +174,15 @@ impl BagThread {
     }
 
     fn check(&self) -> Result<(), BagError> {
+        if !self.has_failed.load(Ordering::Acquire) {
+            return Ok(());
+        }
         match self.failed.lock().map(|mut f| f.take()) {
-            Ok(None) => Ok(()),
+            // Reported before: every later call fails too.
+            Ok(None) => Err(BagError::Io {
+                path: self.dir.display().to_string(),
+                message: "an earlier write to the bag failed".into(),
+            }),
             Ok(Some(e)) => Err(e),
             Err(_) => Err(self.stopped()),
         }
@@ -192,12 +204,18 @@ impl BagThread {
     }
 }
 
-fn serve(mut writer: BagWriter, commands: Receiver<Command>, failed: Arc<Mutex<Option<BagError>>>) {
+fn serve(
+    mut writer: BagWriter,
+    commands: Receiver<Command>,
+    failed: Arc<Mutex<Option<BagError>>>,
+    has_failed: Arc<AtomicBool>,
+) {
     let mut broken = false;
     let fail = |e: BagError| {
         if let Ok(mut f) = failed.lock() {
             f.get_or_insert(e);
         }
+        has_failed.store(true, Ordering::Release);
     };
     for c in commands {
         match c {

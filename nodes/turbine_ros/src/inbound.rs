@@ -231,6 +231,34 @@ impl<M: Send + 'static> Inbound<M> {
         started.chain(samples).fuse()
     }
 
+    /// The subscription as a stream that owns it, for a reader that keeps it for good (the
+    /// bag recorder). Of a topic delivered within the process it reads the channel itself;
+    /// over DDS it takes one sample at a time, as [`Inbound::async_take`].
+    pub fn into_stream(
+        self,
+    ) -> futures::stream::LocalBoxStream<'static, Result<(M, MessageInfo), ReadError>>
+    where
+        M: serde::de::DeserializeOwned,
+    {
+        match self.source {
+            Source::Local(local) => {
+                let gate = self.gate;
+                let started = futures::stream::once(async move {
+                    if let Some((intra, node)) = gate {
+                        intra.started(&node).await;
+                    }
+                })
+                .filter_map(|()| std::future::ready(None));
+                started.chain(local.into_stream()).boxed_local()
+            }
+            Source::Dds(_) => futures::stream::unfold(self, |sub| async move {
+                let m = sub.async_take().await;
+                Some((m, sub))
+            })
+            .boxed_local(),
+        }
+    }
+
     /// The next decoded sample.
     pub async fn async_take(&self) -> Result<(M, MessageInfo), ReadError>
     where

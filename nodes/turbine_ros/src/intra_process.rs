@@ -50,7 +50,7 @@ use std::sync::atomic::{AtomicI64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use futures::StreamExt;
-use futures::stream::FusedStream;
+use futures::stream::{FusedStream, Stream};
 use ros2_client::dds::Publisher;
 use ros2_client::error::{WriteError, WriteResult};
 use ros2_client::qos::{Durability, History};
@@ -337,6 +337,15 @@ impl<M: Send + 'static> LocalInbound<M> {
             m.map(|m| (Ok(m), rx))
         })
         .fuse()
+    }
+
+    /// The samples in publishing order, from a stream that owns the receiver (and the hub).
+    pub fn into_stream(self) -> impl Stream<Item = Result<(M, MessageInfo), ReadError>> {
+        let hub = self._hub;
+        futures::stream::unfold((self.rx.into_inner(), hub), |(mut rx, hub)| async move {
+            let m = rx.recv().await;
+            m.map(|m| (Ok(m), (rx, hub)))
+        })
     }
 }
 
@@ -647,6 +656,20 @@ mod tests {
         futures::executor::block_on(p.started("/plant"));
         p.mark_started("/replay");
         assert!(!all.has_changed().unwrap(), "no second notification");
+    }
+
+    #[test]
+    fn an_owned_stream_reads_what_the_borrowed_one_reads() {
+        let p = ipc(&[("/replay", &["/wind"])]);
+        let out = p.advertise::<u32>("/wind").unwrap();
+        let sub = p.subscribe::<u32>("/wind").unwrap();
+        p.mark_started("/replay");
+        for i in 1..=3 {
+            out.deliver(&i, Gid::from([0u8; 16]));
+        }
+        let got: Vec<u32> =
+            futures::executor::block_on(sub.into_stream().take(3).map(|r| r.unwrap().0).collect());
+        assert_eq!(got, [1, 2, 3]);
     }
 
     #[test]

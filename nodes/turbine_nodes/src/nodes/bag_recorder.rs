@@ -134,10 +134,7 @@ fn subscribe<M: RosMessage + Sequenced + Send>(
     let sub = node.subscription::<M>(topic, qos)?;
     let name = topic.to_string();
     // The stream owns its subscription (topics come and go with discovery).
-    let messages = futures::stream::unfold(sub, |sub| async move {
-        let m = sub.async_take().await;
-        Some((m, sub))
-    });
+    let messages = sub.into_stream();
     Ok(Box::pin(messages.map(move |m| {
         let (m, info) = m.map_err(|e| anyhow!("reading {name}: {e:?}"))?;
         Ok(Received {
