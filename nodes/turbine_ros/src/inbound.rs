@@ -206,13 +206,7 @@ impl<M: Send + 'static> Inbound<M> {
     where
         M: serde::de::DeserializeOwned,
     {
-        let gate = self.gate.clone();
-        let started = futures::stream::once(async move {
-            if let Some((intra, node)) = gate {
-                intra.started(&node).await;
-            }
-        })
-        .filter_map(|()| std::future::ready(None));
+        let started = started_first(self.gate.clone());
         let samples = match &self.source {
             Source::Dds(sub) => {
                 futures::future::Either::Left(sub.async_stream().filter(move |r| {
@@ -241,16 +235,9 @@ impl<M: Send + 'static> Inbound<M> {
         M: serde::de::DeserializeOwned,
     {
         match self.source {
-            Source::Local(local) => {
-                let gate = self.gate;
-                let started = futures::stream::once(async move {
-                    if let Some((intra, node)) = gate {
-                        intra.started(&node).await;
-                    }
-                })
-                .filter_map(|()| std::future::ready(None));
-                started.chain(local.into_stream()).boxed_local()
-            }
+            Source::Local(local) => started_first(self.gate)
+                .chain(local.into_stream())
+                .boxed_local(),
             Source::Dds(_) => futures::stream::unfold(self, |sub| async move {
                 let m = sub.async_take().await;
                 Some((m, sub))
@@ -280,6 +267,19 @@ impl<M: Send + 'static> Inbound<M> {
             ),
         }
     }
+}
+
+/// An empty stream that, of a gated subscription, first waits until every opted-in node of the
+/// process has started ([`IntraProcess::started`]); a subscription's streams begin with it.
+fn started_first<T>(
+    gate: Option<(Arc<IntraProcess>, Arc<str>)>,
+) -> impl futures::stream::Stream<Item = T> {
+    futures::stream::once(async move {
+        if let Some((intra, node)) = gate {
+            intra.started(&node).await;
+        }
+    })
+    .filter_map(|()| std::future::ready(None))
 }
 
 #[cfg(test)]

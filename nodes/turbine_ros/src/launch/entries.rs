@@ -411,7 +411,11 @@ fn load_entry(body: &Yaml, ctx: &Context<'_>, plan: &mut LaunchPlan) -> Result<(
     } else {
         fully_qualified(ctx.current_namespace().as_deref(), &target)
     };
-    if !plan.containers.contains(&target) {
+    let Some(index) = plan
+        .processes
+        .iter()
+        .position(|p| p.label == target && plan.containers.contains(&p.label))
+    else {
         let known = if plan.containers.is_empty() {
             "none".to_string()
         } else {
@@ -422,19 +426,16 @@ fn load_entry(body: &Yaml, ctx: &Context<'_>, plan: &mut LaunchPlan) -> Result<(
              launch (declared: {known}; loading into a container started elsewhere is not \
              supported)"
         )));
-    }
+    };
     let entries = list(get(body, "composable_node"));
     if entries.is_empty() {
         return Err(ctx.err(format!(
             "`load_composable_node` into {target} has no `composable_node:` entries"
         )));
     }
-    let mut nodes = Vec::with_capacity(entries.len());
     for c in entries {
-        nodes.push(composable_entry(c, ctx, &target)?);
-    }
-    if let Some(spec) = plan.processes.iter_mut().find(|p| p.label == target) {
-        spec.composable_nodes.extend(nodes);
+        let node = composable_entry(c, ctx, &target)?;
+        plan.processes[index].composable_nodes.push(node);
     }
     Ok(())
 }
