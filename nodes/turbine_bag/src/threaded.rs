@@ -3,8 +3,10 @@
 //! MCAP chunking, checksums and file writes run beside the study, on another core.
 //!
 //! Writes are handed over in batches of [`BATCH`] (a hand-over wakes the thread: once per
-//! message it cost more than the writes), at most [`QUEUE`] batches at a time (a sender waits
-//! when the thread is that far behind), and written in the order given; `add_topic`,
+//! message it cost more than the writes), their bytes copied into one buffer per batch (an
+//! allocation per message, freed on the other thread, cost more than the copy), at most
+//! [`QUEUE`] batches at a time (a sender waits when the thread is that far behind), and written
+//! in the order given; `add_topic`,
 //! `set_custom` and `finish` hand over the batch under way first. A write that fails is reported by the next call —
 //! `write`, `add_topic` or `finish` —, and nothing after it is written, so that no message is
 //! lost silently.
@@ -18,20 +20,38 @@ use std::thread::JoinHandle;
 use crate::{BagError, BagMetadata, BagWriter, OfferedQos, TopicId};
 
 /// Messages per hand-over.
-pub const BATCH: usize = 256;
+pub const BATCH: usize = 1024;
 
 /// How many batches may wait for the writer thread.
-pub const QUEUE: usize = 32;
+pub const QUEUE: usize = 8;
 
+/// One message of a batch: its bytes are `Batch::bytes[end of the one before..end]`.
 struct Write {
     topic: TopicId,
     log_time_ns: u64,
     publish_time_ns: u64,
-    cdr: Vec<u8>,
+    end: usize,
+}
+
+/// Messages handed over together.
+#[derive(Default)]
+struct Batch {
+    writes: Vec<Write>,
+    bytes: Vec<u8>,
+}
+
+impl Batch {
+    fn with_capacity() -> Batch {
+        Batch {
+            writes: Vec::with_capacity(BATCH),
+            // CDR messages of the study are 40-300 bytes.
+            bytes: Vec::with_capacity(BATCH * 160),
+        }
+    }
 }
 
 enum Command {
-    Writes(Vec<Write>),
+    Writes(Batch),
     AddTopic {
         name: String,
         type_name: String,
@@ -54,7 +74,7 @@ pub struct BagThread {
     /// Messages handed over per topic (by [`TopicId`] order).
     counts: Vec<u64>,
     /// The batch under way.
-    batch: Vec<Write>,
+    batch: Batch,
     dir: PathBuf,
 }
 
@@ -81,7 +101,7 @@ impl BagThread {
             failed,
             has_failed,
             counts: Vec::new(),
-            batch: Vec::with_capacity(BATCH),
+            batch: Batch::with_capacity(),
             dir,
         })
     }
@@ -92,30 +112,31 @@ impl BagThread {
         topic: TopicId,
         log_time_ns: u64,
         publish_time_ns: u64,
-        cdr: Vec<u8>,
+        cdr: &[u8],
     ) -> Result<(), BagError> {
         self.check()?;
         if topic.0 >= self.counts.len() {
             return Err(BagError::UnknownTopicId);
         }
-        self.batch.push(Write {
+        self.batch.bytes.extend_from_slice(cdr);
+        self.batch.writes.push(Write {
             topic,
             log_time_ns,
             publish_time_ns,
-            cdr,
+            end: self.batch.bytes.len(),
         });
         self.counts[topic.0] += 1;
-        if self.batch.len() >= BATCH {
+        if self.batch.writes.len() >= BATCH {
             self.hand_over()?;
         }
         Ok(())
     }
 
     fn hand_over(&mut self) -> Result<(), BagError> {
-        if self.batch.is_empty() {
+        if self.batch.writes.is_empty() {
             return Ok(());
         }
-        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let batch = std::mem::replace(&mut self.batch, Batch::with_capacity());
         self.send(Command::Writes(batch))
     }
 
@@ -220,12 +241,14 @@ fn serve(
     for c in commands {
         match c {
             Command::Writes(batch) => {
-                for w in batch {
+                let mut start = 0;
+                for w in &batch.writes {
                     if broken {
                         break;
                     }
-                    if let Err(e) = writer.write(w.topic, w.log_time_ns, w.publish_time_ns, &w.cdr)
-                    {
+                    let cdr = &batch.bytes[start..w.end];
+                    start = w.end;
+                    if let Err(e) = writer.write(w.topic, w.log_time_ns, w.publish_time_ns, cdr) {
                         broken = true;
                         fail(e);
                     }
@@ -280,7 +303,13 @@ mod tests {
         );
         for i in 0..3 * (QUEUE * BATCH) as u64 + 7 {
             let topic = if i % 3 == 0 { b } else { a };
-            bag.write(topic, i, i, vec![0, 1, 0, 0, i as u8]).unwrap();
+            bag.write(
+                topic,
+                i,
+                i,
+                &[0, 1, 0, 0, i as u8, 0, 0, 0][..4 + (i % 5) as usize],
+            )
+            .unwrap();
         }
         let n = 3 * (QUEUE * BATCH) as u64 + 7;
         assert_eq!(bag.count(a) + bag.count(b), n);
@@ -292,7 +321,15 @@ mod tests {
         assert_eq!(read.custom_data("k"), Some("v"));
         let mut times = Vec::new();
         read.for_each(|m| {
-            times.push(m.log_time_ns);
+            let i = m.log_time_ns;
+            times.push(i);
+            // Each message's own bytes, cut from its batch's buffer at the right place.
+            assert_eq!(
+                m.data,
+                &[0, 1, 0, 0, i as u8, 0, 0, 0][..4 + (i % 5) as usize],
+                "message {i}"
+            );
+            assert_eq!(m.topic, if i % 3 == 0 { "/b" } else { "/a" });
             Ok(())
         })
         .unwrap();
@@ -314,7 +351,7 @@ mod tests {
         let mut unknown = a;
         unknown.0 = 7;
         assert!(matches!(
-            bag.write(unknown, 0, 0, vec![]),
+            bag.write(unknown, 0, 0, &[]),
             Err(BagError::UnknownTopicId)
         ));
         bag.finish().unwrap();

@@ -4,6 +4,7 @@
 //! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_STATIC_PEERS`, `ROS_LOCALHOST_ONLY`;
 //! - [`inbound`]: subscriptions that drop (and count) samples that do not decode;
 //! - [`intra_process`]: delivery between the composed nodes of one container without DDS;
+//! - [`merge`]: many subscriptions read as one stream, in turn;
 //! - [`names`]: name expansion and remapping;
 //! - [`launch`]: ROS 2 YAML launch files, read without ROS;
 //! - [`node`]: the DDS node (ros2-client) with parameters declared, `ROS_DOMAIN_ID`, `/rosout`,
@@ -27,6 +28,7 @@ pub mod inbound;
 pub mod intra_process;
 pub mod launch;
 pub mod log;
+pub mod merge;
 pub mod names;
 pub mod node;
 pub mod parameter_services;

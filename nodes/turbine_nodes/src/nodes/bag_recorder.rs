@@ -13,7 +13,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use crate::{RECORDER_SILENCE, StudyParams, WindParams, energy_qos, step_qos, topics, wind_qos};
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::FutureExt;
-use futures::stream::{SelectAll, Stream, StreamExt};
+use futures::stream::{Stream, StreamExt};
 use ros2_client::QosProfile;
 use ros2_client::qos;
 use turbine_bag::{
@@ -28,6 +28,7 @@ use turbine_interfaces::{
     registry,
 };
 use turbine_ros::graph;
+use turbine_ros::merge::Merged;
 use turbine_ros::node::{NodeHost, RosNode, data_qos, latched_qos};
 use turbine_ros::tools::ToolNode;
 
@@ -341,7 +342,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         w
     };
 
-    let mut incoming: SelectAll<Incoming> = SelectAll::new();
+    let mut incoming: Merged<Incoming> = Merged::new();
     let mut recorded: Vec<Recorded> = Vec::new();
     let mut plants: Vec<PlantAcks> = Vec::new();
     // Topics whose type must come from discovery (named explicitly, or `all`).
@@ -353,7 +354,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                bag: &mut BagThread,
                recorded: &mut Vec<Recorded>,
                plants: &mut Vec<PlantAcks>,
-               incoming: &mut SelectAll<Incoming>,
+               incoming: &mut Merged<Incoming>,
                name: &str,
                type_name: &str,
                qos: &QosProfile|
@@ -481,10 +482,12 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 // and its timer are set up once for them, not per message.
                 let mut next = m;
                 let mut burst = 0;
+                // One receive time for the burst: these messages were all waiting when it began.
+                let received_ns = now_ns();
                 while let Some(m) = next {
                     let m = m?;
                     let r = &mut recorded[m.topic];
-                    bag.write(r.id, now_ns(), m.sent_ns, m.cdr)?;
+                    bag.write(r.id, received_ns, m.sent_ns, &m.cdr)?;
                     total = total.or(m.total);
                     if let Some(pos) = m.position {
                         if let Some(problem) = sequence_problem(r, pos) {

@@ -12,7 +12,6 @@ use crate::{
 };
 use anyhow::{Context as _, Result, anyhow, bail};
 use futures::StreamExt;
-use futures::stream::select_all;
 use turbine_bag::recorded::{monitor_summary, record_of, truth_of};
 use turbine_core::monitor::MonitorParams;
 use turbine_core::parameter_struct;
@@ -28,6 +27,7 @@ use turbine_interfaces::{
     DiagnosticArray, EnergyReport, Header, MonitorSample, SampleEnergy, StudyProgress,
 };
 use turbine_ros::inbound::{UNDECODABLE_TOPIC, counts_of, undecodable_qos};
+use turbine_ros::merge::Merged;
 use turbine_ros::node::{NodeHost, latched_qos};
 
 parameter_struct! {
@@ -252,11 +252,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
             .map(move |m| (i, m.map(|(m, _)| Arrival::Monitor(m))))
             .boxed()
     });
-    let mut streams = select_all(
-        energy_streams
-            .chain(monitor_streams)
-            .chain(std::iter::once(undecodable_stream)),
-    );
+    let mut streams: Merged<_> = energy_streams
+        .chain(monitor_streams)
+        .chain(std::iter::once(undecodable_stream))
+        .collect();
     let mut done = 0u64;
     let mut header = Header::default();
     // Paced runs wait for the clock: only lockstep is watched for bookings.
