@@ -459,7 +459,7 @@ impl RosNode {
         // the other nodes' start (`Inbound::gated`) would mark this node started before it
         // has made its own subscriptions.
         let sub = match self.intra.as_ref().filter(|i| i.is_local("/clock")) {
-            Some(intra) => Inbound::local(intra.subscribe("/clock")?, "/clock".into()),
+            Some(intra) => Inbound::local(intra.subscribe("/clock", Some(1))?, "/clock".into()),
             None => self.subscription::<turbine_interfaces::Clock>("/clock", &qos)?,
         };
         tokio::spawn(async move {
@@ -594,8 +594,14 @@ impl RosNode {
         let resolved = self.resolve(topic);
         let node = self.identity.fully_qualified();
         if let Some(intra) = self.intra.as_ref().filter(|i| i.is_local(&resolved)) {
-            return Ok(Inbound::local(intra.subscribe::<M>(&resolved)?, resolved)
-                .gated(intra.clone(), &node));
+            let depth = match qos.history {
+                qos::History::KeepLast { depth } => Some(depth.max(1)),
+                qos::History::KeepAll => None,
+            };
+            return Ok(
+                Inbound::local(intra.subscribe::<M>(&resolved, depth)?, resolved)
+                    .gated(intra.clone(), &node),
+            );
         }
         let t = self.topic::<M>(topic, qos)?;
         let sub = self

@@ -1,7 +1,7 @@
 //! Intra-process delivery between the nodes of one container, as rclcpp's
 //! `use_intra_process_comms`: a composed node that opts in hands the samples it publishes on a
 //! topic straight to the subscriptions of the other opted-in nodes of its process (a clone each,
-//! in publishing order, never lost), and still publishes them to DDS for every reader outside —
+//! in publishing order, kept as the subscription's QoS history says), and still publishes them to DDS for every reader outside —
 //! `ros2 topic echo`, a bag recorder, the accountant in its own process.
 //!
 //! RustDDS has no way to make a reader ignore the writers of its own participant (rclcpp's
@@ -39,10 +39,17 @@
 //! and so is a publisher on a topic its plugin does not declare (so that the declared list
 //! cannot drift from the code).
 //!
-//! The channels are unbounded: the study's flow control (its windows of samples in flight),
-//! not a QoS depth, bounds what waits in them. Two endpoints stay on DDS whatever the option:
+//! A subscription's queue keeps what its QoS history keeps ([`queue`], as rclcpp's
+//! intra-process buffers): the last `depth` samples of `KEEP_LAST depth`, all of `KEEP_ALL`. The
+//! study's data readers keep 1 024, far more than its flow control lets wait (its windows of
+//! samples in flight), so none of theirs is lost; the latched topics' readers (`KEEP_LAST 1`:
+//! the study's progress, the recorder's acknowledgements) keep only the last, which is all
+//! they want — read at the end of a run, unbounded queues held every progress report and
+//! acknowledgement of the year (25 MiB in a recorded one). Two endpoints stay on DDS whatever the option:
 //! a node's `/clock` reader (`use_sim_time`) and its `/undecodable_input` writer, made while the
 //! node is created.
+
+mod queue;
 
 use std::any::Any;
 use std::collections::{BTreeMap, BTreeSet};
@@ -51,12 +58,12 @@ use std::sync::{Arc, Mutex};
 
 use futures::StreamExt;
 use futures::stream::{FusedStream, Stream};
+use queue::Queue;
 use ros2_client::dds::Publisher;
 use ros2_client::error::{WriteError, WriteResult};
 use ros2_client::qos::{Durability, History};
 use ros2_client::ros_time::{ROSTime, SystemTime};
 use ros2_client::{Gid, MessageInfo, QosProfile, ReadError};
-use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 
 use crate::error::NodeError;
 
@@ -125,12 +132,15 @@ pub struct IntraProcess {
     open: Arc<std::sync::atomic::AtomicBool>,
 }
 
+/// A sample as a subscription takes it.
+type Sample<M> = (M, MessageInfo);
+
 /// One topic's subscribers in the process.
 struct Hub<M> {
-    subscribers: Vec<UnboundedSender<(M, MessageInfo)>>,
+    subscribers: Vec<Arc<Queue<Sample<M>>>>,
     published: i64,
     /// What was published before every opted-in node had started, for those that join.
-    early: Vec<(M, MessageInfo)>,
+    early: Vec<Sample<M>>,
     open: Arc<std::sync::atomic::AtomicBool>,
 }
 
@@ -284,13 +294,15 @@ impl IntraProcess {
         })
     }
 
-    /// A subscription to `topic` (resolved, delivered within the process).
+    /// A subscription to `topic` (resolved, delivered within the process) that keeps the last
+    /// `depth` samples (`None`: all), as a reader with that history.
     pub fn subscribe<M: Clone + Send + 'static>(
         &self,
         topic: &str,
+        depth: Option<usize>,
     ) -> Result<LocalInbound<M>, NodeError> {
         let hub = self.hub::<M>(topic)?;
-        let (tx, rx) = unbounded_channel();
+        let queue = Arc::new(Queue::new(depth));
         {
             let mut h = hub.lock().map_err(|_| poisoned())?;
             if h.published > 0 && h.open.load(Ordering::Acquire) {
@@ -302,13 +314,12 @@ impl IntraProcess {
                 )));
             }
             for item in &h.early {
-                // The receiver is ours: a send cannot fail here.
-                let _ = tx.send(item.clone());
+                queue.push(item.clone());
             }
-            h.subscribers.push(tx);
+            h.subscribers.push(queue.clone());
         }
         Ok(LocalInbound {
-            rx: futures::lock::Mutex::new(rx),
+            reader: Reader(queue),
             _hub: hub,
         })
     }
@@ -325,26 +336,33 @@ impl IntraProcess {
 /// The receiving end of an intra-process subscription. It holds its topic's hub, so that its
 /// stream never ends while it lives (as a DDS subscription's does not when its writers leave).
 pub struct LocalInbound<M> {
-    rx: futures::lock::Mutex<UnboundedReceiver<(M, MessageInfo)>>,
+    reader: Reader<Sample<M>>,
     _hub: Arc<Mutex<Hub<M>>>,
+}
+
+/// The subscription's side of its queue: closes it when dropped, so that the hub forgets it.
+struct Reader<T>(Arc<Queue<T>>);
+
+impl<T> Drop for Reader<T> {
+    fn drop(&mut self) {
+        self.0.close();
+    }
 }
 
 impl<M: Send + 'static> LocalInbound<M> {
     /// The samples in publishing order.
-    pub fn stream(&self) -> impl FusedStream<Item = Result<(M, MessageInfo), ReadError>> + '_ {
-        futures::stream::unfold(&self.rx, |rx| async move {
-            let m = rx.lock().await.recv().await;
-            m.map(|m| (Ok(m), rx))
-        })
-        .fuse()
+    pub fn stream(&self) -> impl FusedStream<Item = Result<Sample<M>, ReadError>> + '_ {
+        futures::stream::poll_fn(move |cx| self.reader.0.poll_pop(cx).map(|m| Some(Ok(m)))).fuse()
     }
 
-    /// The samples in publishing order, from a stream that owns the receiver (and the hub).
-    pub fn into_stream(self) -> impl Stream<Item = Result<(M, MessageInfo), ReadError>> {
-        let hub = self._hub;
-        futures::stream::unfold((self.rx.into_inner(), hub), |(mut rx, hub)| async move {
-            let m = rx.recv().await;
-            m.map(|m| (Ok(m), (rx, hub)))
+    /// The samples in publishing order, from a stream that owns the queue (and the hub).
+    pub fn into_stream(self) -> impl Stream<Item = Result<Sample<M>, ReadError>> {
+        let LocalInbound { reader, _hub: hub } = self;
+        futures::stream::poll_fn(move |cx| {
+            // The hub lives as long as the stream: it never ends, as a DDS subscription's does
+            // not when its writers leave.
+            let _ = &hub;
+            reader.0.poll_pop(cx).map(|m| Some(Ok(m)))
         })
     }
 }
@@ -377,8 +395,7 @@ impl<M: Clone + Send + 'static> LocalOutbound<M> {
             h.early = Vec::new();
         }
         // A subscriber whose node has ended is forgotten.
-        h.subscribers
-            .retain(|tx| tx.send((m.clone(), info.clone())).is_ok());
+        h.subscribers.retain(|q| q.push((m.clone(), info.clone())));
     }
 }
 
@@ -541,8 +558,8 @@ mod tests {
         ]);
         assert!(p.is_local("/t/state") && p.is_local("/t/command") && !p.is_local("/wind"));
         assert!(p.declares("/t/plant", "/t/state") && !p.declares("/t/plant", "/t/command"));
-        let a = p.subscribe::<u32>("/t/state").unwrap();
-        let b = p.subscribe::<u32>("/t/state").unwrap();
+        let a = p.subscribe::<u32>("/t/state", None).unwrap();
+        let b = p.subscribe::<u32>("/t/state", None).unwrap();
         let out = p.advertise::<u32>("/t/state").unwrap();
         let gid = Gid::from([7u8; 16]);
         for i in 0..5 {
@@ -662,7 +679,7 @@ mod tests {
     fn an_owned_stream_reads_what_the_borrowed_one_reads() {
         let p = ipc(&[("/replay", &["/wind"])]);
         let out = p.advertise::<u32>("/wind").unwrap();
-        let sub = p.subscribe::<u32>("/wind").unwrap();
+        let sub = p.subscribe::<u32>("/wind", None).unwrap();
         p.mark_started("/replay");
         for i in 1..=3 {
             out.deliver(&i, Gid::from([0u8; 16]));
@@ -678,7 +695,7 @@ mod tests {
         let out = p.advertise::<u32>("/wind").unwrap();
         out.deliver(&1, Gid::from([0u8; 16]));
         out.deliver(&2, Gid::from([0u8; 16]));
-        let plant = p.subscribe::<u32>("/wind").unwrap();
+        let plant = p.subscribe::<u32>("/wind", None).unwrap();
         p.mark_started("/replay");
         p.mark_started("/plant");
         out.deliver(&3, Gid::from([0u8; 16]));
@@ -686,7 +703,7 @@ mod tests {
             futures::executor::block_on(plant.stream().take(3).map(|r| r.unwrap().0).collect());
         assert_eq!(got, [1, 2, 3]);
         // Once all have started, a late subscription is refused.
-        let e = p.subscribe::<u32>("/wind").err().unwrap().to_string();
+        let e = p.subscribe::<u32>("/wind", None).err().unwrap().to_string();
         assert!(e.contains("subscribed after 3 sample(s)"), "{e}");
     }
 
@@ -715,9 +732,17 @@ mod tests {
         p.mark_started("/t/plant");
         let out = p.advertise::<u32>("/t/state").unwrap();
         out.deliver(&1, Gid::from([0u8; 16]));
-        let e = p.subscribe::<u32>("/t/state").err().unwrap().to_string();
+        let e = p
+            .subscribe::<u32>("/t/state", None)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("subscribed after 1 sample(s)"), "{e}");
-        let e = p.subscribe::<f64>("/t/state").err().unwrap().to_string();
+        let e = p
+            .subscribe::<f64>("/t/state", None)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("disagree on the message type"), "{e}");
     }
 }
