@@ -428,9 +428,9 @@ fn reindex_recovers_every_complete_record_of_a_cut_off_bag() {
         .unwrap()
         .len() as usize;
     let mut recovered_counts = Vec::new();
-    // Cut anywhere, from inside the header to inside the summary.
-    for k in 0..=24 {
-        let len = 4 + k * (full - 4) / 25;
+    // Cut anywhere, from inside the header to the last byte (the file's closing magic).
+    for k in 0..=25 {
+        let len = 4 + k * (full - 5) / 25;
         let dir = tmp.path().join(format!("cut{k}"));
         std::fs::create_dir(&dir).unwrap();
         let stem = format!("cut{k}_0.mcap");

@@ -22,8 +22,8 @@ use crate::{BagError, BagMetadata, BagWriter, OfferedQos, TopicId};
 /// Messages per hand-over.
 pub const BATCH: usize = 1024;
 
-/// How many batches may wait for the writer thread.
-pub const QUEUE: usize = 8;
+/// How many batches may wait for the writer thread (each about 160 kB).
+pub const QUEUE: usize = 4;
 
 /// One message of a batch: its bytes are `Batch::bytes[end of the one before..end]`.
 struct Write {

@@ -355,7 +355,11 @@ impl Series {
                     .is_ok_and(|x| missing_numbers.contains(&x))
         };
 
-        let mut samples: Vec<Sample> = Vec::new();
+        // One sample per line at most (the header is one more): allocated once, not grown by
+        // doubling (a year of 10-min rows would leave a quarter of its 2.6 MB unused; the replay,
+        // the accountant and the recorder each hold a series).
+        let mut samples: Vec<Sample> =
+            Vec::with_capacity(text.bytes().filter(|&b| b == b'\n').count() + 1);
         let (mut missing, mut invalid) = (0, 0);
         let mut row_invalid;
         for record in reader.records() {

@@ -253,9 +253,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
         (custom_keys::METHOD.to_string(), study.method.clone()),
         (custom_keys::SPEEDUP.to_string(), study.speedup.to_string()),
     ]);
-    // The replayed file as the other nodes name it (the bundled year when none is given).
-    let series = wind.read()?;
-    custom.insert(custom_keys::WIND_FILE.to_string(), series.path.clone());
+    // The replayed file as the other nodes name it (the bundled year when none is given), read
+    // so that a bad one is refused before anything is recorded; the series itself is not kept.
+    let wind_file = wind.read()?.path;
+    custom.insert(custom_keys::WIND_FILE.to_string(), wind_file);
     let distro = if cfg!(feature = "humble") {
         "humble"
     } else {
