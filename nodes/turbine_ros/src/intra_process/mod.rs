@@ -39,7 +39,7 @@
 //! and so is a publisher on a topic its plugin does not declare (so that the declared list
 //! cannot drift from the code).
 //!
-//! A subscription's queue keeps what its QoS history keeps ([`queue`], as rclcpp's
+//! A subscription's queue keeps what its QoS history keeps (module `queue`, as rclcpp's
 //! intra-process buffers): the last `depth` samples of `KEEP_LAST depth`, all of `KEEP_ALL`. The
 //! study's data readers keep 1 024, far more than its flow control lets wait (its windows of
 //! samples in flight), so none of theirs is lost; the latched topics' readers (`KEEP_LAST 1`:
