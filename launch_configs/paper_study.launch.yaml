@@ -111,6 +111,9 @@ launch:
         name: study_container
         namespace: ''
         output: screen
+        # One malloc arena: glibc gives each thread that allocates one of its own, and the bag
+        # writer's thread added 3 MiB to a recorded year (BENCHMARKS.md).
+        env: [{name: MALLOC_ARENA_MAX, value: "1"}]
         composable_node:
         - pkg: turbine_nodes
           plugin: turbine_nodes::WindReplay
