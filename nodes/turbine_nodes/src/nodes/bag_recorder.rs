@@ -32,6 +32,9 @@ use turbine_ros::merge::Merged;
 use turbine_ros::node::{NodeHost, RosNode, data_qos, latched_qos};
 use turbine_ros::tools::ToolNode;
 
+mod checks;
+use checks::{Samples, sequence_problem, state_complete, states_missing, tail_missing};
+
 parameter_struct! {
     /// What to record and how.
     pub struct RecorderParams {
@@ -65,6 +68,8 @@ struct Received {
     position: Option<(u64, u32)>,
     /// Samples in the study, as the wind samples say.
     total: Option<u64>,
+    /// Whether the sample has data, as the wind samples say.
+    valid: Option<bool>,
 }
 
 type Incoming = Pin<Box<dyn Stream<Item = Result<Received>>>>;
@@ -81,6 +86,10 @@ trait Sequenced {
     fn total(&self) -> Option<u64> {
         None
     }
+    /// Whether the sample has data (the wind samples say).
+    fn valid(&self) -> Option<bool> {
+        None
+    }
 }
 impl Sequenced for WindSample {
     fn position(&self) -> Option<(u64, u32)> {
@@ -88,6 +97,9 @@ impl Sequenced for WindSample {
     }
     fn total(&self) -> Option<u64> {
         Some(self.total)
+    }
+    fn valid(&self) -> Option<bool> {
+        Some(self.valid)
     }
 }
 impl Sequenced for SampleEnergy {
@@ -146,6 +158,7 @@ fn subscribe<M: RosMessage + Sequenced + Send>(
                 .map_or(0, |t| t.to_nanos().max(0) as u64),
             position: m.position(),
             total: m.total(),
+            valid: m.valid(),
         })
     })))
 }
@@ -201,6 +214,10 @@ struct Recorded {
     per_sample: bool,
     /// Index into the plants' flow-control books, for generator_state topics.
     plant: Option<usize>,
+    /// Index into the plants' books, for torque_command topics.
+    commands_of: Option<usize>,
+    /// The samples whose starting state (step 0) is in the bag, for generator_state topics.
+    starts: Samples,
 }
 
 /// A plant's acknowledgements.
@@ -213,6 +230,24 @@ struct PlantAcks {
     last: (u64, u32),
     acked: u64,
     announced: u64,
+    /// The turbine's `torque_command` topic, and whether it is recorded.
+    command_topic: String,
+    commands_recorded: bool,
+    /// The last command recorded. A state is acknowledged only once the commands have reached
+    /// it: the plant then cannot run further ahead of a command still on its way than its
+    /// window, which the controller's writer keeps (KEEP_LAST 48) for a repair. Acknowledged on
+    /// the wind alone, a command that UDP dropped was overwritten before its repair when the
+    /// plants went on (seen under load: 169 of a turbine's 9 182 commands missing from a bag).
+    command_last: Option<(u64, u32)>,
+}
+
+impl PlantAcks {
+    /// Whether the state at `pos` may be acknowledged: its wind sample (through `wind_last`) and,
+    /// when recorded, the commands up to it are in the bag.
+    fn complete(&self, pos: (u64, u32), wind_last: Option<u64>) -> bool {
+        let commands = self.commands_recorded.then_some(self.command_last);
+        state_complete(pos, wind_last, commands)
+    }
 }
 
 /// The node's body: starts the node on `host` with `args` and runs it to the end.
@@ -381,6 +416,7 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 .find(|ns| in_turbine(ns, topics::GENERATOR_STATE) == name)
         {
             plant = Some(plants.len());
+            let command_topic = in_turbine(ns, topics::TORQUE_COMMAND);
             plants.push(PlantAcks {
                 turbine: ns.clone(),
                 publisher: node.publisher::<RecorderProgress>(
@@ -391,7 +427,24 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 last: (0, 0),
                 acked: 0,
                 announced: 0,
+                commands_recorded: recorded.iter().any(|r| r.name == command_topic),
+                command_topic,
+                command_last: None,
             });
+        }
+        // The plant whose commands these are (its states may be added before or after).
+        let mut commands_of = None;
+        if type_name == TorqueCommand::full_name() {
+            commands_of = plants.iter().position(|p| p.command_topic == name);
+            if let Some(p) = commands_of {
+                plants[p].commands_recorded = true;
+            }
+        }
+        if let Some(p) = plant {
+            let topic = &plants[p].command_topic;
+            for r in recorded.iter_mut().filter(|r| &r.name == topic) {
+                r.commands_of = Some(p);
+            }
         }
         recorded.push(Recorded {
             name: name.to_string(),
@@ -402,6 +455,8 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 || type_name == SampleEnergy::full_name()
                 || type_name == MonitorSample::full_name(),
             plant,
+            commands_of,
+            starts: Samples::default(),
         });
         Ok(())
     };
@@ -450,6 +505,9 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     let mut discovery = tokio::time::interval(Duration::from_millis(250));
     let ack_every = settings.ack_every as u64;
     let mut wind_last: Option<u64> = None;
+    // The first wind sample recorded, and which samples have data.
+    let mut wind_first: Option<u64> = None;
+    let mut valid_wind = Samples::default();
     let mut total: Option<u64> = None;
     // When `/study_progress` said the study is complete.
     let mut completed_at: Option<tokio::time::Instant> = None;
@@ -499,15 +557,26 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                         }
                         if r.name == wind_topic {
                             wind_last = Some(pos.0);
+                            wind_first.get_or_insert(pos.0);
+                            if m.valid == Some(true) {
+                                valid_wind.insert(pos.0);
+                            }
+                        }
+                        if r.plant.is_some() && pos.1 == 0 {
+                            r.starts.insert(pos.0);
                         }
                         if let Some(p) = r.plant {
                             plants[p].pending.push_back(pos);
                         }
+                        if let Some(p) = r.commands_of {
+                            let c = &mut plants[p].command_last;
+                            *c = Some(c.map_or(pos, |c| c.max(pos)));
+                        }
                     }
-                    // Acknowledge states whose wind sample is in the bag too.
+                    // Acknowledge states whose wind sample and commands are in the bag too.
                     for p in &mut plants {
                         while let Some(&pos) = p.pending.front()
-                            && wind_last.is_some_and(|w| pos.0 <= w)
+                            && p.complete(pos, wind_last)
                         {
                             p.pending.pop_front();
                             p.last = pos;
@@ -595,6 +664,10 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
     }
     if stopped_on_completion {
         losses.extend(tail_missing(&recorded, total));
+        // A recorder that joined a running study has only what came after it.
+        if wind_first == Some(0) {
+            losses.extend(states_missing(&recorded, &valid_wind, total));
+        }
     }
     // The study's nodes need not wait for this recorder any more.
     for p in &plants {
@@ -661,39 +734,4 @@ fn acknowledge(p: &PlantAcks, now: f64, recording: bool) -> Result<()> {
             recording,
         })
         .map_err(|e| anyhow!("publishing record_ack of {}: {e:?}", p.turbine))
-}
-
-/// The per-sample topics that lack the study's last samples (of `total`), as loss messages.
-fn tail_missing(recorded: &[Recorded], total: Option<u64>) -> Vec<String> {
-    let Some(total) = total else {
-        return Vec::new();
-    };
-    recorded
-        .iter()
-        .filter(|r| r.per_sample)
-        .filter_map(|r| {
-            let got = r.last.map_or(0, |(sequence, _)| sequence + 1);
-            (got < total).then(|| {
-                format!(
-                    "{}: samples {got}..{total} never arrived (the study completed)",
-                    r.name
-                )
-            })
-        })
-        .collect()
-}
-
-/// A lost or repeated message on a sequenced study topic.
-fn sequence_problem(r: &Recorded, pos: (u64, u32)) -> Option<String> {
-    let (seq, step) = pos;
-    let ok = match r.last {
-        // A recorder that joins late starts wherever the study is.
-        None => true,
-        // The steady-state method's settled states (step 1) come after their command, while
-        // later samples' starting states (step 0) are already out: they may lag behind.
-        Some((ls, _)) if r.stepped && step == 1 && seq <= ls => true,
-        Some((ls, lst)) if r.stepped => (seq == ls && step == lst + 1) || (seq > ls && step == 0),
-        Some((ls, _)) => seq == ls + 1,
-    };
-    (!ok).then(|| format!("{}: message {}/{} after {:?}", r.name, seq, step, r.last))
 }
