@@ -6,10 +6,9 @@
 //! message it cost more than the writes), their bytes copied into one buffer per batch (an
 //! allocation per message, freed on the other thread, cost more than the copy), at most
 //! [`QUEUE`] batches at a time (a sender waits when the thread is that far behind), and written
-//! in the order given; `add_topic`,
-//! `set_custom` and `finish` hand over the batch under way first. A write that fails is reported by the next call —
-//! `write`, `add_topic` or `finish` —, and nothing after it is written, so that no message is
-//! lost silently.
+//! in the order given; `add_topic`, `set_custom` and `finish` hand over the batch under way
+//! first. A write that fails is reported by the next call — `write`, `add_topic` or `finish` —,
+//! and nothing after it is written, so that no message is lost silently.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};

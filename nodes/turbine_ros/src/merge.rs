@@ -53,11 +53,6 @@ impl<S: Stream + Unpin> Merged<S> {
     pub fn is_empty(&self) -> bool {
         self.streams.is_empty()
     }
-
-    /// How many streams have not ended.
-    pub fn len(&self) -> usize {
-        self.streams.len()
-    }
 }
 
 impl<S: Stream + Unpin> FromIterator<S> for Merged<S> {

@@ -230,24 +230,15 @@ struct PlantAcks {
     last: (u64, u32),
     acked: u64,
     announced: u64,
-    /// The turbine's `torque_command` topic, and whether it is recorded.
+    /// The turbine's `torque_command` topic.
     command_topic: String,
-    commands_recorded: bool,
-    /// The last command recorded. A state is acknowledged only once the commands have reached
-    /// it: the plant then cannot run further ahead of a command still on its way than its
-    /// window, which the controller's writer keeps (KEEP_LAST 48) for a repair. Acknowledged on
-    /// the wind alone, a command that UDP dropped was overwritten before its repair when the
-    /// plants went on (seen under load: 169 of a turbine's 9 182 commands missing from a bag).
-    command_last: Option<(u64, u32)>,
-}
-
-impl PlantAcks {
-    /// Whether the state at `pos` may be acknowledged: its wind sample (through `wind_last`) and,
-    /// when recorded, the commands up to it are in the bag.
-    fn complete(&self, pos: (u64, u32), wind_last: Option<u64>) -> bool {
-        let commands = self.commands_recorded.then_some(self.command_last);
-        state_complete(pos, wind_last, commands)
-    }
+    /// `None` while that topic is not recorded; then the last command recorded. A state is
+    /// acknowledged only once the commands have reached it: the plant then cannot run further
+    /// ahead of a command still on its way than its window, which the controller's writer keeps
+    /// (KEEP_LAST 48) for a repair. Acknowledged on the wind alone, a command that UDP dropped
+    /// was overwritten before its repair when the plants went on (seen under load: 169 of a
+    /// turbine's 9 182 commands missing from a bag).
+    commands: Option<Option<(u64, u32)>>,
 }
 
 /// The node's body: starts the node on `host` with `args` and runs it to the end.
@@ -415,8 +406,15 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 .iter()
                 .find(|ns| in_turbine(ns, topics::GENERATOR_STATE) == name)
         {
-            plant = Some(plants.len());
+            let p = plants.len();
+            plant = Some(p);
             let command_topic = in_turbine(ns, topics::TORQUE_COMMAND);
+            // Its commands may have been added before it (or are added after: below).
+            let mut commands = None;
+            for r in recorded.iter_mut().filter(|r| r.name == command_topic) {
+                r.commands_of = Some(p);
+                commands = Some(None);
+            }
             plants.push(PlantAcks {
                 turbine: ns.clone(),
                 publisher: node.publisher::<RecorderProgress>(
@@ -427,23 +425,16 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                 last: (0, 0),
                 acked: 0,
                 announced: 0,
-                commands_recorded: recorded.iter().any(|r| r.name == command_topic),
                 command_topic,
-                command_last: None,
+                commands,
             });
         }
-        // The plant whose commands these are (its states may be added before or after).
+        // The plant whose commands these are, if its states were added before.
         let mut commands_of = None;
         if type_name == TorqueCommand::full_name() {
             commands_of = plants.iter().position(|p| p.command_topic == name);
             if let Some(p) = commands_of {
-                plants[p].commands_recorded = true;
-            }
-        }
-        if let Some(p) = plant {
-            let topic = &plants[p].command_topic;
-            for r in recorded.iter_mut().filter(|r| &r.name == topic) {
-                r.commands_of = Some(p);
+                plants[p].commands.get_or_insert(None);
             }
         }
         recorded.push(Recorded {
@@ -562,21 +553,22 @@ pub async fn run(args: turbine_ros::args::RosArgs, host: &NodeHost) -> Result<()
                                 valid_wind.insert(pos.0);
                             }
                         }
-                        if r.plant.is_some() && pos.1 == 0 {
-                            r.starts.insert(pos.0);
-                        }
                         if let Some(p) = r.plant {
                             plants[p].pending.push_back(pos);
+                            if pos.1 == 0 {
+                                r.starts.insert(pos.0);
+                            }
                         }
-                        if let Some(p) = r.commands_of {
-                            let c = &mut plants[p].command_last;
-                            *c = Some(c.map_or(pos, |c| c.max(pos)));
+                        if let Some(p) = r.commands_of
+                            && let Some(last) = &mut plants[p].commands
+                        {
+                            *last = Some(last.map_or(pos, |c| c.max(pos)));
                         }
                     }
                     // Acknowledge states whose wind sample and commands are in the bag too.
                     for p in &mut plants {
                         while let Some(&pos) = p.pending.front()
-                            && p.complete(pos, wind_last)
+                            && state_complete(pos, wind_last, p.commands)
                         {
                             p.pending.pop_front();
                             p.last = pos;

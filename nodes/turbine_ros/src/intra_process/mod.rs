@@ -1,8 +1,9 @@
 //! Intra-process delivery between the nodes of one container, as rclcpp's
 //! `use_intra_process_comms`: a composed node that opts in hands the samples it publishes on a
 //! topic straight to the subscriptions of the other opted-in nodes of its process (a clone each,
-//! in publishing order, kept as the subscription's QoS history says), and still publishes them to DDS for every reader outside —
-//! `ros2 topic echo`, a bag recorder, the accountant in its own process.
+//! in publishing order, kept as the subscription's QoS history says), and still publishes them
+//! to DDS for every reader outside — `ros2 topic echo`, a bag recorder, the accountant in its
+//! own process.
 //!
 //! RustDDS has no way to make a reader ignore the writers of its own participant (rclcpp's
 //! `ignore_local_publications`), so an intra-process subscription has no DDS reader at all: the
@@ -45,9 +46,9 @@
 //! samples in flight), so none of theirs is lost; the latched topics' readers (`KEEP_LAST 1`:
 //! the study's progress, the recorder's acknowledgements) keep only the last, which is all
 //! they want — read at the end of a run, unbounded queues held every progress report and
-//! acknowledgement of the year (25 MiB in a recorded one). Two endpoints stay on DDS whatever the option:
-//! a node's `/clock` reader (`use_sim_time`) and its `/undecodable_input` writer, made while the
-//! node is created.
+//! acknowledgement of the year (a recorded year's container: 57 MiB with them, 37 MiB
+//! without). Two endpoints stay on DDS whatever the option: a node's `/clock` reader
+//! (`use_sim_time`) and its `/undecodable_input` writer, made while the node is created.
 
 mod queue;
 
